@@ -1,0 +1,43 @@
+# Set-up is two commands on a fresh machine: `make demo` and `make test`; both install first.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: install demo test lint bench clean
+
+install: $(STAMP)
+
+# The stamp depends on pyproject.toml so a changed dependency list reinstalls; torch is pinned to the
+# CPU wheel on disk first, so no later resolution can pull a CUDA build.
+$(STAMP): pyproject.toml Makefile
+	@if ! ldconfig -p | grep -q libEGL.so.1 || ! ldconfig -p | grep -q libOSMesa; then \
+	  echo ">> installing headless GL libraries (EGL/OSMesa) for MuJoCo rendering"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null) \
+	    || echo "!! could not apt-get GL libraries; rendering tests may fail"; \
+	fi
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e '.[dev]'
+	# cyminiball (a benchmark reference only) must compile against the installed numpy, not a numpy 2 build env.
+	$(BIN)/pip install -q --no-build-isolation cyminiball || echo "!! cyminiball did not build; benchmarks skip it"
+	touch $(STAMP)
+
+demo: install
+	$(BIN)/skillweave demo --out outputs/demo
+
+test: install
+	$(BIN)/python -m pytest
+
+lint: install
+	$(BIN)/ruff check src tests benchmarks
+
+bench: install
+	$(BIN)/python benchmarks/bench_composer.py --json outputs/bench/composer.json
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

@@ -1,0 +1,91 @@
+"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+from rich.console import Console
+
+from skillweave.experiments.registry import EXPERIMENTS, get_experiment
+from skillweave.sweep import SweepBackend
+
+# `inspect` subcommands: name -> (module, help). Each module has add_arguments(parser) and main(args).
+INSPECTORS: dict[str, tuple[str, str]] = {
+    "trace": ("skillweave.compose.inspect_trace", "plot a saved composer trace (Fig 16 style)"),
+    "gse": ("skillweave.scoring.inspect", "Goal Score Estimator diagnostics on held-out demonstrations"),
+    "dynamics": ("skillweave.dynamics.inspect", "n-step latent dynamics error and decoded futures"),
+}
+
+
+def _backend(args: argparse.Namespace) -> SweepBackend:
+    return SweepBackend(kind=args.backend, workers=args.workers, address=args.ray_address)
+
+
+def _add_backend_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help="where sweep cells run")
+    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="skillweave", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="the default main job: a short composition run, table + plots")
+    demo.add_argument("--out", type=Path, default=Path("outputs/demo"))
+    _add_backend_args(demo)
+
+    sub.add_parser("list", help="list the reproducible experiments")
+
+    rep = sub.add_parser("reproduce", help="reproduce a thesis table/figure: writes NAME.json + PNGs")
+    rep.add_argument("name", choices=sorted(EXPERIMENTS))
+    rep.add_argument("--quick", action="store_true", help="fewer seeds/trials, the same models and code")
+    rep.add_argument("--seeds", type=int, default=None, help="override the number of evaluation seeds")
+    rep.add_argument("--out", type=Path, default=None, help="output folder (default: outputs/NAME)")
+    _add_backend_args(rep)
+
+    ins = sub.add_parser("inspect", help="diagnostics for saved traces and models")
+    ins_sub = ins.add_subparsers(dest="what", required=True)
+    for name, (module, help_) in INSPECTORS.items():
+        p = ins_sub.add_parser(name, help=help_)
+        p.set_defaults(_inspector=module)
+        try:
+            importlib.import_module(module).add_arguments(p)
+        except ModuleNotFoundError:
+            p.set_defaults(_missing=True)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    console = Console()
+    if args.command == "list":
+        for e in EXPERIMENTS.values():
+            console.print(f"[bold]{e.name:22s}[/bold] {e.summary}")
+        return 0
+    if args.command == "demo":
+        from skillweave.experiments import demo
+
+        return demo.main(args.out, _backend(args), console)
+    if args.command == "reproduce":
+        module = get_experiment(args.name)
+        config = module.make_config(quick=args.quick, seeds=args.seeds)
+        out = args.out or Path("outputs") / args.name
+        t0 = time.perf_counter()
+        module.run(config, out, _backend(args))
+        console.print(f"[green]{args.name}[/green] done in {time.perf_counter() - t0:.1f}s -> {out}")
+        return 0
+    if args.command == "inspect":
+        if getattr(args, "_missing", False):
+            console.print(f"[red]inspect {args.what} is not available in this build[/red]")
+            return 2
+        return int(importlib.import_module(args._inspector).main(args) or 0)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""Results I/O: every ``reproduce NAME`` writes ``NAME.json`` (+ PNGs) with config, seeds, machine."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def machine_info() -> dict[str, Any]:
+    """A short description of the machine a result was produced on."""
+    info: dict[str, Any] = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cpu_count": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+    }
+    try:
+        import torch
+
+        info["torch"] = torch.__version__
+        info["torch_threads"] = torch.get_num_threads()
+    except ImportError:
+        pass
+    try:
+        with open("/proc/meminfo") as f:
+            info["mem_gib"] = round(int(f.readline().split()[1]) / 2**20, 1)
+    except OSError:
+        pass
+    return info
+
+
+def to_jsonable(x: Any) -> Any:
+    """Convert dataclasses, NumPy scalars/arrays, Paths and tuples into JSON-able values."""
+    if dataclasses.is_dataclass(x) and not isinstance(x, type):
+        return {k: to_jsonable(v) for k, v in dataclasses.asdict(x).items()}
+    if isinstance(x, dict):
+        return {str(k): to_jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [to_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return to_jsonable(x.tolist())
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, float) and not np.isfinite(x):
+        return None if np.isnan(x) else ("inf" if x > 0 else "-inf")
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def write_results(out_dir: str | Path, name: str, results: dict[str, Any], **meta: Any) -> Path:
+    """Write ``out_dir/name.json`` holding ``results`` plus ``meta`` (config, seeds, durations) and machine."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {
+        "name": name,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "machine": machine_info(),
+        **{k: to_jsonable(v) for k, v in meta.items()},
+        **to_jsonable(results),
+    }
+    path = out / f"{name}.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(doc, indent=2))
+    tmp.replace(path)  # atomic: a crash never leaves a half-written results file
+    return path
+
+
+def read_results(path: str | Path) -> dict[str, Any]:
+    """Load a results JSON written by :func:`write_results`."""
+    return json.loads(Path(path).read_text())
