@@ -1,0 +1,22 @@
+"""The hierarchical controller (thesis ch. 3, Eq. 10): lookahead composition of diverse skills."""
+
+from skillweave.compose.composer import (
+    Composer,
+    ComposerConfig,
+    Decision,
+    NoApplicableSkillError,
+    run_activation,
+)
+from skillweave.compose.trace import DecisionRecord, Outcome, Trace, plot_trace
+
+__all__ = [
+    "Composer",
+    "ComposerConfig",
+    "Decision",
+    "DecisionRecord",
+    "NoApplicableSkillError",
+    "Outcome",
+    "Trace",
+    "plot_trace",
+    "run_activation",
+]

@@ -1,0 +1,16 @@
+"""Gymnasium environments; importing this package registers them under the ``skillweave/`` namespace."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+
+_ENVS = {
+    "skillweave/RandomWalk-v0": "skillweave.envs.random_walk:RandomWalkEnv",
+    "skillweave/StageTask-v0": "skillweave.envs.stage_task:StageTaskEnv",
+    "skillweave/GearAssembly-v0": "skillweave.envs.gear_assembly:GearAssemblyEnv",
+    "skillweave/Navigation2D-v0": "skillweave.envs.navigation2d:Navigation2DEnv",
+}
+
+for _id, _entry in _ENVS.items():
+    if _id not in gym.registry:
+        gym.register(id=_id, entry_point=_entry)

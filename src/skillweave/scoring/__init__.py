@@ -1,0 +1,8 @@
+"""Goal Score Estimator (MDN over task progress) and its diagnostics."""
+
+from skillweave.scoring.adapters import DecodedGoalScorer
+from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
+from skillweave.scoring.metrics import coverage, mixture_interval, mixture_nll, spearman
+
+__all__ = ["DecodedGoalScorer", "GSEConfig", "GoalScoreEstimator", "coverage", "mixture_interval",
+           "mixture_nll", "spearman"]

@@ -1,0 +1,328 @@
+"""The hierarchical controller π_Ω of thesis §3.3.2 (Eq. 10).
+
+    π_Ω(ω | s_t) = argmax_ω E[ 1_{I_ω}(s_t) · G(D_ω^n(s_t)) ]
+
+At each decision every skill whose initiation set holds is rolled forward n steps by its own dynamics
+model (S samples), the predicted states are scored by the goal scorer in one batched call, and the skill
+with the highest expected score runs in the environment until its termination β_ω fires (or a step cap).
+Lookahead is for prediction; execution runs the chosen skill to its own end.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+from skillweave.compose.trace import DecisionRecord, Outcome, Trace
+from skillweave.core.interfaces import BatchableDynamics, GoalScorer, StateEncoder
+from skillweave.core.skill import Skill, SkillStatus, _as_space_sample
+from skillweave.core.validation import InvalidInputError, SkillSpaceError
+
+log = logging.getLogger(__name__)
+
+
+class NoApplicableSkillError(RuntimeError):
+    """No skill's initiation set holds in the current state (and the config says to raise)."""
+
+
+@dataclass(frozen=True)
+class ComposerConfig:
+    """Settings of π_Ω.
+
+    Args:
+        horizon: n, lookahead steps of each skill's dynamics (thesis: 10).
+        n_samples: S, samples per skill for the expectation in Eq. 10.
+        max_activations: activation budget per episode.
+        max_steps_per_activation: step cap for one activation of a skill.
+        no_applicable: ``"error"`` raises :class:`NoApplicableSkillError`; ``"stop"`` ends the episode.
+        tie_tolerance: scores within this of the best count as tied; ties go to the skill listed first.
+        fault_cooldown: after a skill raises or yields NaN, it is left out of the next this many
+            decisions (``None``: for the rest of the episode).
+    """
+
+    horizon: int = 10
+    n_samples: int = 16
+    max_activations: int = 50
+    max_steps_per_activation: int = 200
+    no_applicable: Literal["error", "stop"] = "error"
+    tie_tolerance: float = 1e-9
+    fault_cooldown: int | None = 1
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "n_samples", "max_activations", "max_steps_per_activation"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"ComposerConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if self.no_applicable not in ("error", "stop"):
+            raise ValueError(f"ComposerConfig.no_applicable must be 'error' or 'stop', got {self.no_applicable!r}")
+
+
+@dataclass
+class Decision:
+    """Result of :meth:`Composer.decide` for one state."""
+
+    chosen: str | None
+    scores: dict[str, float | None]
+    predicted: dict[str, np.ndarray]  # name -> (n_samples, n_steps, d)
+    applicable: dict[str, bool]
+    errors: dict[str, str] = field(default_factory=dict)
+    state: np.ndarray | None = None
+
+
+class Composer:
+    """Sequences a library of diverse skills by n-step lookahead with a goal scorer (Eq. 10).
+
+    Args:
+        skills: the library; names must be unique. Each needs a ``dynamics`` model over planning states.
+        scorer: the goal scorer G over planning states.
+        encoder: maps environment observations to planning states.
+        config: see :class:`ComposerConfig`.
+    """
+
+    def __init__(
+        self,
+        skills: Sequence[Skill],
+        scorer: GoalScorer,
+        encoder: StateEncoder,
+        config: ComposerConfig | None = None,
+    ) -> None:
+        if not skills:
+            raise InvalidInputError("a composer needs at least one skill")
+        names = [s.name for s in skills]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise InvalidInputError(f"skill names must be unique; repeated: {sorted(dup)}")
+        for s in skills:
+            if not isinstance(s, Skill):
+                raise InvalidInputError(f"{s!r} is not a skillweave Skill")
+            if s.dynamics is None or not hasattr(s.dynamics, "sample"):
+                raise InvalidInputError(f"skill {s.name!r} has no dynamics model (needs .sample(...))")
+        if not hasattr(scorer, "score"):
+            raise InvalidInputError("the goal scorer needs a .score(states) method")
+        self.skills = list(skills)
+        self.scorer = scorer
+        self.encoder = encoder
+        self.config = config or ComposerConfig()
+
+    # -- validation -------------------------------------------------------------------------------------
+    def check_skills(self, observation: Any) -> None:
+        """Check every skill's ``observe`` against its declared observation space on a real observation."""
+        for s in self.skills:
+            try:
+                obs = s.observe(observation)
+            except Exception as e:  # a broken observe is a configuration error, not a runtime fault
+                raise SkillSpaceError(f"skill {s.name!r}: observe() failed on the environment's observation: {e}") from e
+            if not s.observation_space.contains(_as_space_sample(obs, s.observation_space)):
+                shape = getattr(np.asarray(obs), "shape", None) if not isinstance(obs, dict) else "dict"
+                raise SkillSpaceError(
+                    f"skill {s.name!r}: observe() returns {shape}, which is not in its observation_space "
+                    f"{s.observation_space}; make observe() map the shared state into the declared space"
+                )
+
+    def encode(self, observation: Any) -> np.ndarray:
+        """Planning state of an observation, checked for NaNs."""
+        s = np.asarray(self.encoder.encode(observation), dtype=np.float64).reshape(-1)
+        if not np.isfinite(s).all():
+            raise InvalidInputError(
+                f"the planning state has non-finite values at indices {np.flatnonzero(~np.isfinite(s)).tolist()}; "
+                "check the environment observation and the state encoder"
+            )
+        return s
+
+    # -- Eq. 10 -----------------------------------------------------------------------------------------
+    def decide(
+        self,
+        observation: Any,
+        rng: np.random.Generator,
+        exclude: set[str] | frozenset[str] = frozenset(),
+    ) -> Decision:
+        """Score every applicable skill's n-step future and pick the argmax (Eq. 10)."""
+        cfg = self.config
+        state = self.encode(observation)
+        applicable: dict[str, bool] = {}
+        errors: dict[str, str] = {}
+        for s in self.skills:
+            if s.name in exclude:
+                applicable[s.name] = False
+                errors[s.name] = "excluded after a fault"
+                continue
+            try:
+                applicable[s.name] = bool(s.can_start(observation))
+            except Exception as e:
+                applicable[s.name] = False
+                errors[s.name] = f"can_start raised {type(e).__name__}: {e}"
+        active = [s for s in self.skills if applicable[s.name]]
+        predicted = self._predict(active, state, rng, errors)
+
+        scores: dict[str, float | None] = {s.name: None for s in self.skills}
+        if predicted:
+            names = list(predicted)
+            finals = np.concatenate([predicted[n][:, -1, :] for n in names], axis=0)
+            raw = np.asarray(self.scorer.score(finals), dtype=np.float64).reshape(len(names), cfg.n_samples)
+            for n, row in zip(names, raw):
+                if not np.isfinite(row).all():
+                    errors[n] = "goal scorer returned NaN for its predicted states"
+                    continue
+                scores[n] = float(row.mean())
+        chosen = self._argmax(scores)
+        return Decision(chosen, scores, predicted, applicable, errors, state)
+
+    def _predict(
+        self, active: list[Skill], state: np.ndarray, rng: np.random.Generator, errors: dict[str, str]
+    ) -> dict[str, np.ndarray]:
+        cfg = self.config
+        states = state[None, :]
+        out: dict[str, np.ndarray] = {}
+        groups: dict[Any, list[Skill]] = defaultdict(list)
+        singles: list[Skill] = []
+        for s in active:
+            if isinstance(s.dynamics, BatchableDynamics):
+                groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
+            else:
+                singles.append(s)
+        for (cls, _), members in groups.items():
+            if len(members) == 1:
+                singles.extend(members)
+                continue
+            try:
+                preds = cls.sample_many([m.dynamics for m in members], states, cfg.horizon, cfg.n_samples, rng)
+                for m, p in zip(members, np.asarray(preds)):
+                    out[m.name] = p[0]
+            except Exception as e:
+                log.warning("batched dynamics failed (%s); falling back to per-skill sampling", e)
+                singles.extend(members)
+        for s in singles:
+            try:
+                out[s.name] = np.asarray(s.dynamics.sample(states, cfg.horizon, cfg.n_samples, rng))[0]
+            except Exception as e:
+                errors[s.name] = f"dynamics raised {type(e).__name__}: {e}"
+        d = state.shape[0]
+        for name in list(out):
+            p = out[name]
+            if p.shape != (cfg.n_samples, cfg.horizon, d):
+                raise InvalidInputError(
+                    f"skill {name!r}: dynamics.sample returned per-state shape {p.shape}, expected "
+                    f"(n_samples={cfg.n_samples}, n_steps={cfg.horizon}, d={d}); the dynamics must predict "
+                    "planning states of the encoder's dimension"
+                )
+            if not np.isfinite(p).all():
+                errors[name] = "dynamics predicted NaN/inf states"
+                del out[name]
+        return out
+
+    def _argmax(self, scores: dict[str, float | None]) -> str | None:
+        valid = [(n, v) for n, v in scores.items() if v is not None]
+        if not valid:
+            return None
+        best = max(v for _, v in valid)
+        # Deterministic tie rule: the first skill in library order among those within tolerance.
+        for n, v in valid:
+            if v >= best - self.config.tie_tolerance:
+                return n
+        return None  # unreachable
+
+    # -- execution --------------------------------------------------------------------------------------
+    def run(self, env: gym.Env, seed: int | None = None, options: dict[str, Any] | None = None) -> Trace:
+        """Compose skills in ``env`` from a reset until the goal, a failure, or the activation budget."""
+        cfg = self.config
+        rng = np.random.default_rng(seed)
+        obs, _ = env.reset(seed=seed, options=options)
+        self.check_skills(obs)
+        trace = Trace(skills=[s.name for s in self.skills], seed=seed)
+        by_name = {s.name: s for s in self.skills}
+        cooldown: dict[str, int] = {}
+        for k in range(cfg.max_activations):
+            exclude = {n for n, c in cooldown.items() if c > 0}
+            dec = self.decide(obs, rng, exclude)
+            record = DecisionRecord(
+                index=k,
+                state=dec.state.tolist(),
+                applicable=dec.applicable,
+                scores=dec.scores,
+                predicted={n: p[:, -1, :].mean(axis=0).tolist() for n, p in dec.predicted.items()},
+                predicted_std={n: p[:, -1, :].std(axis=0).tolist() for n, p in dec.predicted.items()},
+                chosen=dec.chosen,
+                errors=dec.errors,
+            )
+            trace.decisions.append(record)
+            for n in list(cooldown):
+                cooldown[n] -= 1
+            if dec.chosen is None:
+                msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {dec.errors or 'initiation sets all false'}"
+                if cfg.no_applicable == "error":
+                    raise NoApplicableSkillError(msg)
+                trace.stop_reason = "no applicable skill"
+                log.info(msg)
+                return trace
+            skill = by_name[dec.chosen]
+            obs, reward, terminated, truncated, info = run_activation(
+                skill, env, obs, rng, cfg.max_steps_per_activation
+            )
+            res = skill.result()
+            record.outcome = Outcome(
+                status=res.status.value,
+                steps=res.steps,
+                state_after=self.encode(obs).tolist(),
+                reward=reward,
+                message=res.message,
+            )
+            if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
+                trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
+                                     "message": res.message})
+                log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
+                            skill.name, res.status.value, k, res.message)
+                cooldown[skill.name] = cfg.fault_cooldown if cfg.fault_cooldown is not None else 10**9
+            if terminated:
+                trace.success = bool(info.get("success", True))
+                trace.stop_reason = "goal reached" if trace.success else "environment terminated (failure)"
+                return trace
+            if truncated:
+                trace.stop_reason = "environment truncated"
+                return trace
+        trace.stop_reason = "activation budget spent"
+        return trace
+
+
+def run_activation(
+    skill: Skill, env: gym.Env, obs: Any, rng: np.random.Generator, max_steps: int
+) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
+
+    Steps until β_ω fires, the skill ends itself, the environment ends, or ``max_steps``; a skill that
+    raises or produces NaN ends with ``FAILURE`` and the reason in its result. Returns the last
+    ``(obs, summed reward, terminated, truncated, info)``; read the outcome from ``skill.result()``.
+    """
+    skill.on_selected(obs, rng)
+    total = 0.0
+    terminated = truncated = False
+    info: dict[str, Any] = {}
+    for _ in range(max_steps):
+        try:
+            action = skill.step(obs)
+        except Exception as e:  # a faulty skill is recorded; the composer carries on without it
+            skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
+            return obs, total, terminated, truncated, info
+        obs, r, terminated, truncated, info = env.step(action)
+        total += float(r)
+        if skill.result().status is not SkillStatus.RUNNING:
+            break
+        if terminated or truncated:
+            ok = info.get("success", terminated)
+            skill.finish(SkillStatus.SUCCESS if ok else SkillStatus.FAILURE, "environment episode ended")
+            break
+        try:
+            p = skill.pterm(obs)
+        except Exception as e:
+            skill.finish(SkillStatus.FAILURE, f"termination raised {type(e).__name__}: {e}")
+            break
+        if rng.random() < p:
+            skill.finish(SkillStatus.SUCCESS)
+            break
+    else:
+        skill.finish(SkillStatus.TIMEOUT, f"step cap {max_steps} reached")
+    return obs, total, terminated, truncated, info

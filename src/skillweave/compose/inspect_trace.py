@@ -1,0 +1,23 @@
+"""``skillweave inspect trace TRACE.json``: plot a saved composer trace (Fig 16 style)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from skillweave.compose.trace import Trace, plot_trace
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("trace", type=Path, help="a trace JSON written by Trace.to_json")
+    p.add_argument("--out", type=Path, default=None, help="PNG path (default: beside the trace)")
+    p.add_argument("--dim", type=int, default=0, help="planning-state dimension to draw")
+
+
+def main(args: argparse.Namespace) -> int:
+    trace = Trace.load(args.trace)
+    out = args.out or args.trace.with_suffix(".png")
+    plot_trace(trace, out, dim=args.dim)
+    print(f"{trace.n_activations} activations, success={trace.success}, sequence={trace.sequence}")
+    print(f"wrote {out}")
+    return 0

@@ -1,0 +1,219 @@
+"""Goal Score Estimator G (thesis §3.3.1): encoder head(s) + MDN tail over progress g ∈ [0, 1].
+
+Trained from a few full-task demonstrations that are not time-aligned: frame t of a demonstration of
+length T is labelled t/(T−1) and the mixture's modes absorb the different speeds. Several feature keys
+(camera views, or a latent/state vector) can be combined: each gets its own head and the features are
+concatenated before the MDN.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from skillweave.core.episode import Episode, check_episodes
+from skillweave.core.interfaces import ScoreDistribution
+from skillweave.core.validation import InvalidInputError
+from skillweave.networks import MDNHead, make_encoder, mdn_nll
+from skillweave.networks.checkpoint import load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.networks.normalization import FeatureNormalizer
+from skillweave.networks.training import TrainReport, train_minibatch
+
+Inputs = Mapping[str, np.ndarray] | np.ndarray
+NORMALIZATION_FILE = "normalization.json"
+
+
+@dataclass
+class GSEConfig:
+    """Goal Score Estimator settings; defaults follow §3.4.2 (Adam, wd 1e-6, batch 120, 200 epochs, K=24).
+
+    Args:
+        feature_keys: episode features read by the estimator (one head each), e.g. camera image keys.
+        image_encoder: head for image features: ``"small"`` | ``"resnet18"`` | ``"resnet50"``.
+        feature_dim: output size of each head.
+        vector_hidden: hidden widths of the MLP head used for vector features.
+        n_mixtures: K Gaussian components of the MDN.
+        val_fraction: share of frames held out to monitor the validation NLL (used when ``patience`` is set).
+        patience: early-stopping patience in epochs (``None``: train all ``epochs``).
+        min_scale: floor on component σ, so near-duplicate labels cannot drive the NLL to −∞.
+    """
+
+    feature_keys: tuple[str, ...] = ("observation.images.head",)
+    image_encoder: str = "small"
+    feature_dim: int = 64
+    vector_hidden: tuple[int, ...] = (128, 128)
+    n_mixtures: int = 24
+    epochs: int = 200
+    batch_size: int = 120
+    lr: float = 1e-3
+    weight_decay: float = 1e-6
+    val_fraction: float = 0.1
+    patience: int | None = None
+    min_scale: float = 0.01
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        self.feature_keys = tuple(self.feature_keys)
+        self.vector_hidden = tuple(self.vector_hidden)
+        if not self.feature_keys:
+            raise InvalidInputError("GSEConfig.feature_keys must name at least one feature")
+
+
+class _GSENet(nn.Module):
+    def __init__(self, config: GSEConfig, norms: Sequence[FeatureNormalizer]) -> None:
+        super().__init__()
+        heads = []
+        for n in norms:
+            if n.is_image:
+                heads.append(make_encoder(config.image_encoder, n.in_shape, config.feature_dim))
+            else:
+                heads.append(make_encoder("mlp", n.in_shape, config.feature_dim, hidden=config.vector_hidden))
+        self.heads = nn.ModuleList(heads)
+        self.act = nn.LeakyReLU(0.2)
+        self.mdn = MDNHead(config.feature_dim * len(norms), 1, config.n_mixtures,
+                           min_log_scale=float(np.log(config.min_scale)))
+
+    def forward(self, xs: Sequence[torch.Tensor]):
+        return self.mdn(self.act(torch.cat([h(x) for h, x in zip(self.heads, xs)], dim=1)))
+
+
+@dataclass
+class GoalScoreEstimator:
+    """G(s): distribution over task progress of an observation; see module docstring.
+
+    Use :meth:`fit` on demonstrations, then :meth:`score` (mixture mean, clipped to [0, 1]) or
+    :meth:`distribution`. Inputs are a dict ``feature key -> array (N, *frame_shape)``, or a bare array
+    when the estimator has a single feature key (then it also serves as a ``GoalScorer`` over vectors).
+    """
+
+    config: GSEConfig = field(default_factory=GSEConfig)
+    norms: list[FeatureNormalizer] = field(default_factory=list)
+    net: _GSENet | None = None
+    report: TrainReport | None = None
+
+    # -- training ---------------------------------------------------------------------------------------
+    def fit(self, demonstrations: Sequence[Episode], progress: bool = False) -> TrainReport:
+        """Train on full-task demonstrations (labels t/(T−1)); returns the training report."""
+        cfg = self.config
+        check_episodes(demonstrations, cfg.feature_keys)
+        for i, ep in enumerate(demonstrations):
+            if len(ep) < 2:
+                raise InvalidInputError(
+                    f"demonstration {i} has a single frame; progress labels t/(T-1) need at least 2 frames"
+                )
+        data = {k: np.concatenate([ep[k] for ep in demonstrations]) for k in cfg.feature_keys}
+        labels = np.concatenate([ep.progress() for ep in demonstrations]).astype(np.float32)
+        torch.manual_seed(cfg.seed)
+        self.norms = [FeatureNormalizer.fit(data[k], k) for k in cfg.feature_keys]
+        self.net = _GSENet(cfg, self.norms)
+        xs = [n.transform(data[k]) for n, k in zip(self.norms, cfg.feature_keys)]
+        y = torch.from_numpy(labels)[:, None]
+        n = len(y)
+        rng = np.random.default_rng(cfg.seed)
+        perm = rng.permutation(n)
+        n_val = int(round(cfg.val_fraction * n)) if cfg.patience is not None else 0
+        val, train = torch.from_numpy(perm[:n_val]), torch.from_numpy(perm[n_val:])
+        net = self.net
+
+        def loss(idx: torch.Tensor) -> torch.Tensor:
+            rows = train[idx]
+            return mdn_nll(net([x[rows] for x in xs]), y[rows]).mean()
+
+        def val_loss() -> float:
+            return float(mdn_nll(net([x[val] for x in xs]), y[val]).mean())
+
+        self.report = train_minibatch(
+            [net], loss, len(train), epochs=cfg.epochs, batch_size=cfg.batch_size, lr=cfg.lr,
+            weight_decay=cfg.weight_decay, seed=cfg.seed, val_fn=val_loss if n_val else None,
+            patience=cfg.patience if n_val else None, desc="GSE", progress=progress,
+        )
+        return self.report
+
+    # -- inference --------------------------------------------------------------------------------------
+    def _inputs(self, inputs: Inputs) -> list[np.ndarray]:
+        if self.net is None:
+            raise RuntimeError("the Goal Score Estimator is not trained; call fit() or load()")
+        keys = self.config.feature_keys
+        if not isinstance(inputs, Mapping):
+            if len(keys) != 1:
+                raise InvalidInputError(f"this estimator reads {len(keys)} features {keys}; pass a dict of arrays")
+            inputs = {keys[0]: inputs}
+        missing = [k for k in keys if k not in inputs]
+        if missing:
+            raise InvalidInputError(f"inputs lack feature(s) {missing}; got {sorted(inputs)}")
+        arrays = [n.check(np.asarray(inputs[k]), k) for n, k in zip(self.norms, keys)]
+        if len({len(a) for a in arrays}) != 1:
+            raise InvalidInputError(f"features have different batch sizes: {[len(a) for a in arrays]}")
+        return arrays
+
+    @torch.no_grad()
+    def distribution(self, inputs: Inputs, batch_size: int = 1024) -> ScoreDistribution:
+        """Mixture over progress per input: weights, means, scales each (N, K)."""
+        arrays = self._inputs(inputs)
+        assert self.net is not None
+        self.net.eval()
+        w, m, s = [], [], []
+        for i in range(0, len(arrays[0]), batch_size):
+            p = self.net([n.transform(a[i : i + batch_size]) for n, a in zip(self.norms, arrays)])
+            w.append(p.weights.numpy())
+            m.append(p.means[..., 0].numpy())
+            s.append(p.scales[..., 0].numpy())
+        if not w:
+            k = self.config.n_mixtures
+            return ScoreDistribution(np.zeros((0, k)), np.zeros((0, k)), np.zeros((0, k)))
+        return ScoreDistribution(
+            np.concatenate(w).astype(np.float64), np.concatenate(m).astype(np.float64),
+            np.concatenate(s).astype(np.float64),
+        )
+
+    def score(self, inputs: Inputs, batch_size: int = 1024) -> np.ndarray:
+        """array, shape (N,): expected progress (mixture mean), clipped to [0, 1]."""
+        return np.clip(self.distribution(inputs, batch_size).mean(), 0.0, 1.0)
+
+    # -- persistence ------------------------------------------------------------------------------------
+    def save(self, directory: str | Path) -> Path:
+        """Write ``config.json``, ``model.safetensors`` and ``normalization.json`` into ``directory``."""
+        if self.net is None:
+            raise RuntimeError("nothing to save: the estimator is not trained")
+        d = save_checkpoint(directory, "GoalScoreEstimator",
+                            {"config": dataclasses.asdict(self.config),
+                             "frame_shapes": [list(n.frame_shape) for n in self.norms]},
+                            self.net.state_dict())
+        (d / NORMALIZATION_FILE).write_text(json.dumps([n.to_dict() for n in self.norms], indent=2))
+        return d
+
+    @classmethod
+    def load(cls, directory: str | Path) -> GoalScoreEstimator:
+        """Load a checkpoint written by :meth:`save`; a config that does not match the weights is an error."""
+        d = Path(directory)
+        meta, tensors = load_checkpoint(d, "GoalScoreEstimator")
+        try:
+            cfg = GSEConfig(**meta["config"])
+        except TypeError as e:
+            raise InvalidInputError(f"{d}/config.json has unknown or missing GSE settings: {e}") from e
+        norm_path = d / NORMALIZATION_FILE
+        if not norm_path.is_file():
+            raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE} (normalisation stats)")
+        norms = [FeatureNormalizer.from_dict(x) for x in json.loads(norm_path.read_text())]
+        if len(norms) != len(cfg.feature_keys):
+            raise InvalidInputError(
+                f"{d}: {NORMALIZATION_FILE} has stats for {len(norms)} features, config names {len(cfg.feature_keys)}"
+            )
+        net = _GSENet(cfg, norms)
+        load_state_strict(net, tensors, f"Goal Score Estimator checkpoint {d}")
+        net.eval()
+        return cls(cfg, norms, net)
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-able summary (config, input shapes, training report)."""
+        return {"config": dataclasses.asdict(self.config),
+                "frame_shapes": [list(n.frame_shape) for n in self.norms],
+                "report": dataclasses.asdict(self.report) if self.report else None}

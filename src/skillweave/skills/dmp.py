@@ -1,0 +1,207 @@
+"""A generic Dynamic Movement Primitive skill over any vector state space (wraps ``movement_primitives``).
+
+The DMP is fitted from demonstration trajectories (each (T_i, n_dims), resampled to the DMP's time grid;
+forcing-term weights are averaged over demonstrations). On selection it is configured with a start
+(default: the current state) and a goal (fixed or a function of the shared state) and plays its
+open-loop trajectory, one waypoint per control tick.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from movement_primitives.dmp import DMP
+
+from skillweave.core.interfaces import Dynamics
+from skillweave.core.skill import Skill
+from skillweave.core.validation import InvalidInputError, check_finite
+from skillweave.networks.checkpoint import load_checkpoint, save_checkpoint
+
+
+@dataclass
+class DMPConfig:
+    """DMP settings (movement_primitives' discrete DMP).
+
+    Args:
+        execution_time: duration of one movement (s); the plan has execution_time/dt + 1 waypoints.
+        dt: time between waypoints (one control tick of the skill).
+        n_weights_per_dim: radial basis functions of the forcing term per dimension.
+        alpha_y / beta_y: spring-damper gains of the transformation system.
+        regularization: ridge coefficient of the weight fit.
+    """
+
+    execution_time: float = 1.0
+    dt: float = 0.02
+    n_weights_per_dim: int = 10
+    alpha_y: float = 25.0
+    beta_y: float = 6.25
+    regularization: float = 1e-6
+
+
+class DMPModel:
+    """A fitted DMP: ``fit`` demonstrations, then ``rollout(start, goal)``.
+
+    Args:
+        n_dims: dimension of the state space.
+        config: see :class:`DMPConfig`.
+    """
+
+    def __init__(self, n_dims: int, config: DMPConfig | None = None) -> None:
+        self.n_dims = int(n_dims)
+        self.config = config or DMPConfig()
+        c = self.config
+        self._dmp = DMP(self.n_dims, execution_time=c.execution_time, dt=c.dt,
+                        n_weights_per_dim=c.n_weights_per_dim, alpha_y=c.alpha_y, beta_y=c.beta_y)
+        self.fitted = False
+        self.demo_start = np.zeros(self.n_dims)
+        self.demo_goal = np.zeros(self.n_dims)
+
+    def fit(self, trajectories: Sequence[np.ndarray]) -> DMPModel:
+        """Fit from demonstrations, each array of shape (T_i, n_dims) with T_i ≥ 2."""
+        if len(trajectories) == 0:
+            raise InvalidInputError("DMPModel.fit needs at least one demonstration trajectory")
+        weights, starts, goals = [], [], []
+        for i, y in enumerate(trajectories):
+            y = check_finite(y, f"DMP demonstration {i}")
+            if y.ndim != 2 or y.shape[1] != self.n_dims:
+                raise InvalidInputError(f"DMP demonstration {i} must have shape (T, {self.n_dims}), got {y.shape}")
+            if len(y) < 2:
+                raise InvalidInputError(f"DMP demonstration {i} has a single point; need at least 2")
+            t = np.linspace(0.0, self.config.execution_time, len(y))
+            self._dmp.imitate(t, y, regularization_coefficient=self.config.regularization)
+            weights.append(self._dmp.get_weights().copy())
+            starts.append(y[0])
+            goals.append(y[-1])
+        self._dmp.set_weights(np.mean(weights, axis=0))
+        self.demo_start, self.demo_goal = np.mean(starts, 0), np.mean(goals, 0)
+        self.fitted = True
+        return self
+
+    def rollout(self, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """array, shape (n_waypoints, n_dims): the open-loop plan from ``start`` to ``goal``."""
+        if not self.fitted:
+            raise RuntimeError("DMPModel is not fitted; call fit() or load()")
+        start = check_finite(start, "DMP start").reshape(self.n_dims)
+        goal = check_finite(goal, "DMP goal").reshape(self.n_dims)
+        self._dmp.configure(start_y=start, goal_y=goal)
+        try:
+            _, y = self._dmp.open_loop(step_function="rk4-cython")
+        except (ImportError, ValueError):  # the compiled stepper is optional in movement_primitives
+            _, y = self._dmp.open_loop(step_function="rk4")
+        return np.asarray(y, dtype=np.float64)
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``config.json`` + ``model.safetensors`` (forcing weights, demo start/goal)."""
+        if not self.fitted:
+            raise RuntimeError("nothing to save: the DMP is not fitted")
+        t = {"weights": torch.from_numpy(self._dmp.get_weights().copy()),
+             "demo_start": torch.from_numpy(self.demo_start.copy()),
+             "demo_goal": torch.from_numpy(self.demo_goal.copy())}
+        return save_checkpoint(directory, "DMPModel", {"n_dims": self.n_dims,
+                                                       "config": dataclasses.asdict(self.config)}, t)
+
+    @classmethod
+    def load(cls, directory: str | Path) -> DMPModel:
+        """Load a DMP written by :meth:`save`."""
+        meta, t = load_checkpoint(directory, "DMPModel")
+        m = cls(meta["n_dims"], DMPConfig(**meta["config"]))
+        w = t["weights"].numpy()
+        if w.shape != m._dmp.get_weights().shape:
+            raise InvalidInputError(
+                f"DMP checkpoint {directory}: weights have shape {w.shape}, config implies {m._dmp.get_weights().shape}"
+            )
+        m._dmp.set_weights(w)
+        m.demo_start, m.demo_goal = t["demo_start"].numpy(), t["demo_goal"].numpy()
+        m.fitted = True
+        return m
+
+
+class DMPSkill(Skill):
+    """Skill that plays a DMP from the current state to a goal.
+
+    S_ω is ``shared_state[state_key][dims]`` (or the whole observation when ``state_key`` is None); A_ω
+    is the next waypoint (``action="target"``) or the step to it (``action="delta"``), both (n_dims,).
+    β_ω = 1 once the plan is exhausted.
+
+    Args:
+        name: skill name.
+        model: a fitted :class:`DMPModel`.
+        goal: fixed goal (n_dims,) or ``goal(shared_state) -> (n_dims,)``; default: the demonstrations' goal.
+        state_key / dims: where S_ω is read from.
+        action: ``"target"`` or ``"delta"``.
+        to_env: maps (A_ω action, shared state) → environment action; default identity.
+        can_start: I_ω predicate on the shared state; default always.
+        dynamics: D_ω over the composer's planning state.
+        low / high: bounds of S_ω (and of target actions).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: DMPModel,
+        goal: np.ndarray | Callable[[Any], np.ndarray] | None = None,
+        state_key: str | None = "observation.state",
+        dims: Sequence[int] | None = None,
+        action: str = "target",
+        to_env: Callable[[np.ndarray, Any], Any] | None = None,
+        can_start: Callable[[Any], bool] | None = None,
+        dynamics: Dynamics | None = None,
+        low: float = -np.inf,
+        high: float = np.inf,
+    ) -> None:
+        if action not in ("target", "delta"):
+            raise InvalidInputError(f"DMPSkill action must be 'target' or 'delta', got {action!r}")
+        n = model.n_dims
+        space = gym.spaces.Box(low, high, (n,), np.float64)
+        bound = np.inf if action == "delta" else high
+        super().__init__(name, space, gym.spaces.Box(-bound if action == "delta" else low, bound, (n,), np.float64),
+                         dynamics)
+        self.model, self.goal, self.state_key = model, goal, state_key
+        self.dims = None if dims is None else list(dims)
+        self.action_mode, self._to_env, self._can_start = action, to_env, can_start
+        self.plan = np.zeros((0, n))
+        self._i = 0
+        self._shared: Any = None
+
+    def observe(self, shared_state: Any) -> np.ndarray:
+        x = shared_state[self.state_key] if self.state_key is not None else shared_state
+        x = np.asarray(x, dtype=np.float64).reshape(-1)
+        return x[self.dims] if self.dims is not None else x
+
+    def goal_for(self, shared_state: Any) -> np.ndarray:
+        """The goal used when the skill starts in ``shared_state``."""
+        if self.goal is None:
+            return self.model.demo_goal
+        if callable(self.goal):
+            return np.asarray(self.goal(shared_state), dtype=np.float64)
+        return np.asarray(self.goal, dtype=np.float64)
+
+    def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
+        super().on_selected(shared_state, rng)
+        self.plan = self.model.rollout(self.observe(shared_state), self.goal_for(shared_state))[1:]
+        self._i = 0
+
+    def step(self, shared_state: Any) -> Any:
+        self._shared = shared_state
+        return super().step(shared_state)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        target = self.plan[min(self._i, len(self.plan) - 1)]
+        self._i += 1
+        return target.copy() if self.action_mode == "target" else target - observation
+
+    def to_env_action(self, action: np.ndarray) -> Any:
+        return self._to_env(action, self._shared) if self._to_env is not None else action
+
+    def can_start(self, shared_state: Any) -> bool:
+        return True if self._can_start is None else bool(self._can_start(shared_state))
+
+    def termination(self, shared_state: Any) -> float:
+        return 1.0 if self._i >= len(self.plan) else 0.0

@@ -1,0 +1,275 @@
+"""Sampling-based motion planning in joint space: OMPL RRT-Connect with MuJoCo collision checking.
+
+The planner works on a private copy of the simulator state, so planning never disturbs the episode. A
+grasped object can be attached to the hand: it is then moved with the hand while checking, and its
+contacts with the static scene count as collisions. A plan that is not found within the time budget
+raises :class:`PlanningFailure`, which the skills turn into a recorded skill failure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from skillweave.core.validation import InvalidInputError
+
+
+class PlanningFailure(RuntimeError):
+    """No collision-free path (or no IK solution) was found within the budget."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """RRT-Connect settings.
+
+    Args:
+        time_budget: seconds OMPL may search (and then simplify) per query.
+        range: RRT-Connect's maximum extension (rad) per tree step; 0 lets OMPL choose.
+        resolution: collision checking resolution along edges, as a fraction of the space extent.
+        max_joint_step: joint-space step (rad) between consecutive output waypoints (one per control tick).
+        seed: OMPL's RNG seed (``None`` leaves OMPL's own seeding).
+    """
+
+    time_budget: float = 1.0
+    range: float = 0.0
+    resolution: float = 0.005
+    max_joint_step: float = 0.04
+    seed: int | None = 0
+
+
+class CollisionChecker:
+    """Is a joint configuration collision-free? Uses ``mj_kinematics`` + ``mj_collision`` on a private MjData.
+
+    Args:
+        model: the scene.
+        arm_qpos_idx: array, shape (7,): qpos addresses of the arm joints.
+        robot_geoms: geom ids of the robot (arm + hand + fingers).
+        obstacle_geoms: geom ids the robot (and an attached object) must not penetrate.
+        object_geoms: geom ids of the movable object (an obstacle unless attached).
+        object_body: body id of the movable object (must have a free joint).
+        tolerance: penetration depth (m) tolerated, absorbing resting contacts.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        arm_qpos_idx: np.ndarray,
+        robot_geoms: Collection[int],
+        obstacle_geoms: Collection[int],
+        object_geoms: Collection[int],
+        object_body: int,
+        tolerance: float = 1e-3,
+    ) -> None:
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self.arm_qpos_idx = np.asarray(arm_qpos_idx)
+        self.robot = frozenset(robot_geoms)
+        self.obstacles = frozenset(obstacle_geoms)
+        self.object = frozenset(object_geoms)
+        jnt = int(model.body_jntadr[object_body])
+        if jnt < 0 or model.jnt_type[jnt] != mujoco.mjtJoint.mjJNT_FREE:
+            raise InvalidInputError("the movable object must be a body with a free joint")
+        self.object_qpos = int(model.jnt_qposadr[jnt])
+        self.tolerance = tolerance
+        self.attached_to: int | None = None
+        self._rel_pos = np.zeros(3)
+        self._rel_quat = np.array([1.0, 0, 0, 0])
+        self.n_checks = 0
+
+    def sync(self, qpos: np.ndarray, body_pos: np.ndarray | None = None) -> None:
+        """Copy the current episode state (qpos; and fixture poses via ``model.body_pos``, shared)."""
+        self.data.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def attach(self, body: int | None) -> None:
+        """Attach the movable object rigidly to ``body`` at their current relative pose (None detaches)."""
+        self.attached_to = body
+        if body is None:
+            return
+        d = self.data
+        mujoco.mj_kinematics(self.model, d)
+        obj_pos = d.qpos[self.object_qpos : self.object_qpos + 3]
+        obj_quat = d.qpos[self.object_qpos + 3 : self.object_qpos + 7]
+        inv = np.empty(4)
+        mujoco.mju_negQuat(inv, d.xquat[body])
+        self._rel_pos = np.empty(3)
+        mujoco.mju_rotVecQuat(self._rel_pos, obj_pos - d.xpos[body], inv)
+        self._rel_quat = np.empty(4)
+        mujoco.mju_mulQuat(self._rel_quat, inv, obj_quat)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        """Whether arm configuration ``q`` (7,) is collision-free."""
+        self.n_checks += 1
+        m, d = self.model, self.data
+        d.qpos[self.arm_qpos_idx] = q
+        mujoco.mj_kinematics(m, d)
+        if self.attached_to is not None:
+            b = self.attached_to
+            pos = np.empty(3)
+            mujoco.mju_rotVecQuat(pos, self._rel_pos, d.xquat[b])
+            quat = np.empty(4)
+            mujoco.mju_mulQuat(quat, d.xquat[b], self._rel_quat)
+            d.qpos[self.object_qpos : self.object_qpos + 3] = d.xpos[b] + pos
+            d.qpos[self.object_qpos + 3 : self.object_qpos + 7] = quat
+            mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
+        moving = self.robot | self.object if self.attached_to is not None else self.robot
+        blocking = self.obstacles if self.attached_to is not None else self.obstacles | self.object
+        for c in d.contact[: d.ncon]:
+            g1, g2 = c.geom1, c.geom2
+            if ((g1 in moving and g2 in blocking) or (g2 in moving and g1 in blocking)) and c.dist < -self.tolerance:
+                if self.attached_to is not None and (g1 in self.object or g2 in self.object) and (
+                    g1 in self.robot or g2 in self.robot
+                ):
+                    continue
+                return False
+        return True
+
+
+def solve_ik(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    arm_qpos_idx: np.ndarray,
+    arm_dof_idx: np.ndarray,
+    site: int,
+    target_pos: np.ndarray,
+    target_rot: np.ndarray,
+    q_seed: np.ndarray,
+    q_low: np.ndarray,
+    q_high: np.ndarray,
+    iters: int = 200,
+    tol: float = 1e-4,
+    damping: float = 1e-3,
+) -> np.ndarray:
+    """Damped least-squares IK for a site pose, pulled towards ``q_seed`` in the null space.
+
+    Args:
+        data: scratch MjData (its qpos is overwritten).
+        target_pos: array, shape (3,); target_rot: array, shape (3, 3).
+
+    Returns:
+        array, shape (7,): joint configuration within limits.
+
+    Raises:
+        PlanningFailure: if the residual stays above 2 mm / 0.02 rad.
+    """
+    q = np.array(q_seed, dtype=np.float64)
+    jacp = np.zeros((3, model.nv))
+    jacr = np.zeros((3, model.nv))
+    err = np.zeros(6)
+    for _ in range(iters):
+        data.qpos[arm_qpos_idx] = q
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        err[:3] = target_pos - data.site_xpos[site]
+        cur = data.site_xmat[site].reshape(3, 3)
+        r = target_rot @ cur.T
+        err[3:] = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        if np.linalg.norm(err[:3]) < tol and np.linalg.norm(err[3:]) < 10 * tol:
+            break
+        mujoco.mj_jacSite(model, data, jacp, jacr, site)
+        J = np.vstack([jacp[:, arm_dof_idx], jacr[:, arm_dof_idx]])
+        JJt = J @ J.T + damping * np.eye(6)
+        dq = J.T @ np.linalg.solve(JJt, err)
+        null = np.eye(7) - J.T @ np.linalg.solve(JJt, J)
+        dq += 0.1 * null @ (q_seed - q)
+        q = np.clip(q + np.clip(dq, -0.2, 0.2), q_low, q_high)
+    if np.linalg.norm(err[:3]) > 2e-3 or np.linalg.norm(err[3:]) > 2e-2:
+        raise PlanningFailure(f"IK did not converge (position error {np.linalg.norm(err[:3]) * 1000:.1f} mm)")
+    return q
+
+
+class JointSpacePlanner:
+    """OMPL RRT-Connect over the 7 arm joints.
+
+    Args:
+        checker: collision checker (its state must be synced to the episode before each query).
+        q_low, q_high: arrays, shape (7,): joint limits (the planning bounds).
+        config: planner settings.
+    """
+
+    def __init__(self, checker: CollisionChecker, q_low: np.ndarray, q_high: np.ndarray,
+                 config: PlannerConfig | None = None) -> None:
+        from ompl import base as ob
+        from ompl import geometric as og
+
+        self._ob, self._og = ob, og
+        self.checker = checker
+        self.config = config or PlannerConfig()
+        self.q_low = np.asarray(q_low, float)
+        self.q_high = np.asarray(q_high, float)
+        if self.config.seed is not None:
+            from ompl import util as ou
+
+            ou.RNG.setSeed(int(self.config.seed) + 1)
+        self.last_planning_time = 0.0
+
+    def plan(self, q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
+        """A collision-free joint path, densified to ``max_joint_step``.
+
+        Returns:
+            array, shape (K, 7): waypoints from ``q_start`` (excluded) to ``q_goal`` (included).
+
+        Raises:
+            PlanningFailure: invalid start/goal, or no path within ``time_budget``.
+        """
+        ob, og = self._ob, self._og
+        q_start = np.clip(np.asarray(q_start, float), self.q_low, self.q_high)
+        q_goal = np.asarray(q_goal, float)
+        if not self.checker.is_valid(q_goal):
+            raise PlanningFailure("the goal configuration is in collision")
+        if not self.checker.is_valid(q_start):
+            raise PlanningFailure("the start configuration is in collision")
+        space = ob.RealVectorStateSpace(7)
+        bounds = ob.RealVectorBounds(7)
+        for i in range(7):
+            bounds.setLow(i, float(self.q_low[i]))
+            bounds.setHigh(i, float(self.q_high[i]))
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+        checker = self.checker
+
+        def valid(state) -> bool:
+            return checker.is_valid(np.array([state[i] for i in range(7)]))
+
+        ss.setStateValidityChecker(valid)
+        ss.getSpaceInformation().setStateValidityCheckingResolution(self.config.resolution)
+        start, goal = ob.State(space), ob.State(space)
+        for i in range(7):
+            start[i] = float(q_start[i])
+            goal[i] = float(q_goal[i])
+        ss.setStartAndGoalStates(start, goal)
+        planner = og.RRTConnect(ss.getSpaceInformation())
+        if self.config.range > 0:
+            planner.setRange(self.config.range)
+        ss.setPlanner(planner)
+        status = ss.solve(self.config.time_budget)
+        self.last_planning_time = float(ss.getLastPlanComputationTime())
+        if not ss.haveExactSolutionPath() or "Exact" not in str(status):
+            raise PlanningFailure(f"RRT-Connect found no path in {self.config.time_budget:.2f}s ({status})")
+        ss.simplifySolution(min(0.5, self.config.time_budget))
+        path = ss.getSolutionPath()
+        pts = np.array([[path.getState(k)[i] for i in range(7)] for k in range(path.getStateCount())])
+        return densify(pts, self.config.max_joint_step)
+
+
+def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
+    """Linear interpolation so no joint moves more than ``max_step`` between rows.
+
+    Args:
+        waypoints: array, shape (K, 7), including the start as row 0.
+
+    Returns:
+        array, shape (M, 7) without the start row.
+    """
+    out = []
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        n = max(1, int(np.ceil(np.abs(b - a).max() / max_step)))
+        for k in range(1, n + 1):
+            out.append(a + (b - a) * k / n)
+    if not out:
+        return waypoints[-1:].copy()
+    return np.array(out)

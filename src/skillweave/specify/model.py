@@ -1,0 +1,396 @@
+"""Specification model (§4.4, Fig 24, Eq. 11): conv (β-)VAE over the scene + validity classifier C_s.
+
+E(I) → z_I ∈ R^15 (conv 16-8-4, 3×3, stride 2, then a linear layer), a deconvolutional decoder D(z_I),
+and a 3-layer MLP C(z_I, z_θ, s) → p(valid). The user type s enters the classifier as a one-hot (or
+any convex blend of one-hots), so do(S := s) interventions and interpolation between specifications
+are both inputs to the same network. Loss (Eq. 11): α·reconstruction + β·KL + BCE.
+
+Variants (§4.7.2): ``full`` (α, β ≠ 0), ``ae`` (β = 0, deterministic encoder) and ``classifier``
+(α = β = 0). Everything works on a user's own data: any 100×100 RGB scenes, point sequences from
+``start`` to ``goal``, labels and type names.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from skillweave.core.validation import InvalidInputError, check_finite
+from skillweave.specify.bezier import bezier_path, fit_control_points
+
+VARIANTS = ("full", "ae", "classifier")
+
+
+@dataclass
+class SpecificationConfig:
+    """Architecture, loss weights and optimisation of one specification model."""
+
+    user_types: tuple[str, ...] = ("careful", "normal", "aggressive")
+    start: tuple[float, float] = (0.08, 0.08)
+    goal: tuple[float, float] = (0.92, 0.92)
+    variant: str = "full"
+    image_size: int = 100
+    latent_dim: int = 15
+    channels: tuple[int, int, int] = (16, 8, 4)
+    hidden: int = 64
+    alpha: float = 5.0  # × mean squared pixel error
+    beta: float = 1e-3  # × KL per scene (nats)
+    lr: float = 3e-3
+    weight_decay: float = 1e-4
+    steps: int = 500
+    scene_batch: int = 32
+    augment: bool = True  # start↔goal-preserving mirror symmetries of the table (needs symmetric start/goal)
+    endpoint_tol: float = 0.02
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise InvalidInputError(f"variant must be one of {VARIANTS}, got {self.variant!r}")
+        if self.variant == "ae":
+            self.beta = 0.0
+        if self.variant == "classifier":
+            self.alpha = self.beta = 0.0
+        self.user_types = tuple(self.user_types)
+        self.start, self.goal = tuple(map(float, self.start)), tuple(map(float, self.goal))
+        self.channels = tuple(self.channels)
+
+
+class SpecificationNet(nn.Module):
+    """Encoder q_φ(z_I | I), decoder p_ψ(I | z_I) and classifier C(z_I, z_θ, s)."""
+
+    def __init__(self, cfg: SpecificationConfig) -> None:
+        super().__init__()
+        c1, c2, c3 = cfg.channels
+        self.side = (cfg.image_size + 7) // 8
+        flat = c3 * self.side**2
+        self.encoder = nn.Sequential(
+            nn.Conv2d(3, c1, 3, 2, 1), nn.ReLU(), nn.Conv2d(c1, c2, 3, 2, 1), nn.ReLU(),
+            nn.Conv2d(c2, c3, 3, 2, 1), nn.ReLU(), nn.Flatten(), nn.Linear(flat, 2 * cfg.latent_dim),
+        )
+        self.decoder_fc = nn.Sequential(nn.Linear(cfg.latent_dim, flat), nn.ReLU())
+        self.decoder = nn.Sequential(
+            nn.ConvTranspose2d(c3, c2, 3, 2, 1), nn.ReLU(),
+            nn.ConvTranspose2d(c2, c1, 3, 2, 1, output_padding=1), nn.ReLU(),
+            nn.ConvTranspose2d(c1, 3, 3, 2, 1, output_padding=1), nn.Sigmoid(),
+        )
+        n_in = cfg.latent_dim + 2 + len(cfg.user_types)
+        self.classifier = nn.Sequential(
+            nn.Linear(n_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
+            nn.Linear(cfg.hidden, 1),
+        )
+        self.c3 = c3
+
+    def encode(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """images (B, 3, H, W) in [0, 1] → (mu, logvar), each (B, latent_dim)."""
+        mu, logvar = self.encoder(images).chunk(2, dim=-1)
+        return mu, logvar.clamp(-8, 4)
+
+    def decode(self, z_img: torch.Tensor) -> torch.Tensor:
+        h = self.decoder_fc(z_img).view(-1, self.c3, self.side, self.side)
+        return self.decoder(h)
+
+    def logit(self, z_img: torch.Tensor, z_theta: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
+        """Validity logit; z_img (N, K), z_theta (N, 2) normalised, s (N, n_types) → (N,)."""
+        return self.classifier(torch.cat([z_img, z_theta, s], dim=-1)).squeeze(-1)
+
+
+def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
+    """uint8/float images, shape (n, size, size, 3) → float tensor (n, 3, size, size) in [0, 1]."""
+    arr = np.asarray(images)
+    if arr.ndim == 3:
+        arr = arr[None]
+    if arr.ndim != 4 or arr.shape[1:] != (size, size, 3):
+        raise InvalidInputError(
+            f"scene images must be RGB arrays of shape (n, {size}, {size}, 3) (or one ({size}, {size}, 3)); "
+            f"got {arr.shape}. Resize them to {size}×{size} first"
+        )
+    arr = arr.astype(np.float32)
+    if arr.max() > 1.0 + 1e-6:
+        arr = arr / 255.0
+    return torch.from_numpy(np.ascontiguousarray(arr.transpose(0, 3, 1, 2)))
+
+
+@dataclass
+class SpecificationData:
+    """Demonstrations for fitting: scenes, per-trajectory scene index, control points, labels, types.
+
+    Attributes:
+        images: array, shape (n_scenes, H, W, 3).
+        scene: int array, shape (n,), which image each trajectory was shown in.
+        z: array, shape (n, 2), Bézier control points (``from_trajectories`` fits them).
+        valid: bool array, shape (n,).
+        user_type: list of n type names.
+    """
+
+    images: np.ndarray
+    scene: np.ndarray
+    z: np.ndarray
+    valid: np.ndarray
+    user_type: list[str]
+
+    @classmethod
+    def from_trajectories(cls, images: np.ndarray, scene: Sequence[int], trajectories: Sequence[np.ndarray],
+                          valid: Sequence[bool], user_type: Sequence[str], cfg: SpecificationConfig
+                          ) -> SpecificationData:
+        """Fit z_θ to each point sequence (checked against the config's start/goal) and validate."""
+        n = len(trajectories)
+        if not (len(scene) == len(valid) == len(user_type) == n):
+            raise InvalidInputError(
+                f"scene ({len(scene)}), trajectories ({n}), valid ({len(valid)}) and user_type "
+                f"({len(user_type)}) must have one entry per trajectory"
+            )
+        z = fit_control_points(trajectories, np.array(cfg.start), np.array(cfg.goal), cfg.endpoint_tol)
+        return cls(np.asarray(images), np.asarray(scene, int), z, np.asarray(valid, bool), list(user_type))
+
+
+class SpecificationModel:
+    """Fit / predict / sample / edit / save / load around :class:`SpecificationNet`."""
+
+    def __init__(self, cfg: SpecificationConfig) -> None:
+        self.cfg = cfg
+        torch.manual_seed(cfg.seed)
+        self.net = SpecificationNet(cfg)
+        self.z_low = np.array([-0.25, -0.25])
+        self.z_high = np.array([1.25, 1.25])
+        self.history: list[dict[str, float]] = []
+
+    # --- conditioning helpers -------------------------------------------------------------------
+    def type_vector(self, user_type: str | Sequence[float] | dict[str, float]) -> np.ndarray:
+        """One-hot for a type name, or a blend: weights over ``cfg.user_types`` (dict or sequence)."""
+        types = self.cfg.user_types
+        if isinstance(user_type, str):
+            if user_type not in types:
+                raise InvalidInputError(f"unknown user type {user_type!r}; this model knows {', '.join(types)}")
+            v = np.zeros(len(types))
+            v[types.index(user_type)] = 1.0
+            return v
+        if isinstance(user_type, dict):
+            bad = set(user_type) - set(types)
+            if bad:
+                raise InvalidInputError(f"unknown user type(s) {sorted(bad)}; this model knows {', '.join(types)}")
+            return np.array([float(user_type.get(t, 0.0)) for t in types])
+        v = check_finite(user_type, "user-type weights")
+        if v.shape != (len(types),):
+            raise InvalidInputError(f"user-type weights need shape ({len(types)},), got {v.shape}")
+        return v
+
+    def _norm_z(self, z: np.ndarray | torch.Tensor) -> torch.Tensor:
+        c = (np.array(self.cfg.start) + np.array(self.cfg.goal)) / 2
+        scale = float(np.linalg.norm(np.array(self.cfg.goal) - np.array(self.cfg.start)))
+        z = torch.as_tensor(z, dtype=torch.float32)
+        return (z - torch.as_tensor(c, dtype=torch.float32)) / scale
+
+    def _check_data(self, data: SpecificationData) -> None:
+        n = len(data.z)
+        if n == 0:
+            raise InvalidInputError("no demonstrations to fit")
+        check_finite(data.z, "control points z")
+        if data.z.shape != (n, 2) or data.valid.shape != (n,) or data.scene.shape != (n,) or len(data.user_type) != n:
+            raise InvalidInputError("z (n, 2), valid (n,), scene (n,) and user_type (n) must agree in n")
+        if data.scene.min() < 0 or data.scene.max() >= len(data.images):
+            raise InvalidInputError(f"scene indices must lie in [0, {len(data.images)}), got "
+                                    f"[{data.scene.min()}, {data.scene.max()}]")
+        for t in set(data.user_type):
+            self.type_vector(t)
+
+    # --- training -----------------------------------------------------------------------------------
+    def fit(self, data: SpecificationData, steps: int | None = None) -> SpecificationModel:
+        """Minimise Eq. 11 on ``data``; returns self. Full-batch over trajectories of a scene mini-batch."""
+        self._check_data(data)
+        cfg = self.cfg
+        imgs = images_to_tensor(data.images, cfg.image_size)
+        z = torch.as_tensor(data.z, dtype=torch.float32)
+        scene = torch.as_tensor(data.scene)
+        s = torch.as_tensor(np.stack([self.type_vector(t) for t in data.user_type]), dtype=torch.float32)
+        v = torch.as_tensor(data.valid, dtype=torch.float32)
+        if cfg.augment:
+            imgs, z, scene, s, v = self._augment(imgs, z, scene, s, v)
+        zn = self._norm_z(z)
+        lo, hi = data.z.min(0), data.z.max(0)
+        pad = 0.1 * (hi - lo + 1e-6)
+        self.z_low = np.minimum(self.z_low, lo - pad)
+        self.z_high = np.maximum(self.z_high, hi + pad)
+        gen = torch.Generator().manual_seed(cfg.seed)
+        opt = torch.optim.AdamW(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+        n_steps = steps or cfg.steps
+        sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_steps, eta_min=cfg.lr * 0.05)
+        n_img = len(imgs)
+        # per-scene index lists so a scene mini-batch selects its trajectories
+        order = torch.argsort(scene)
+        counts = torch.bincount(scene, minlength=n_img)
+        offsets = torch.cumsum(counts, 0) - counts
+        pos_w = (1 - v).sum().clamp(min=1) / v.sum().clamp(min=1)
+        self.net.train()
+        for _ in range(n_steps):
+            batch = torch.randperm(n_img, generator=gen)[: cfg.scene_batch]
+            local = torch.full((n_img,), -1, dtype=torch.long)
+            local[batch] = torch.arange(len(batch))
+            rows = torch.cat([order[offsets[b]: offsets[b] + counts[b]] for b in batch.tolist()])
+            mu, logvar = self.net.encode(imgs[batch])
+            if cfg.beta > 0:
+                z_img = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
+            else:
+                z_img = mu
+            loss = torch.zeros(())
+            rec = kl = torch.zeros(())
+            if cfg.alpha > 0:
+                rec = ((self.net.decode(z_img) - imgs[batch]) ** 2).mean()
+                loss = loss + cfg.alpha * rec
+            if cfg.beta > 0:
+                kl = (-0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(-1)).mean()
+                loss = loss + cfg.beta * kl
+            if len(rows):
+                logits = self.net.logit(z_img[local[scene[rows]]], zn[rows], s[rows])
+                w = torch.where(v[rows] > 0.5, pos_w, torch.ones(()))
+                bce = nn.functional.binary_cross_entropy_with_logits(logits, v[rows], weight=w)
+                loss = loss + bce
+            else:
+                bce = torch.zeros(())
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+        self.history.append({"rec": float(rec), "kl": float(kl), "bce": float(bce)})
+        self.net.eval()
+        return self
+
+    def _augment(self, imgs: torch.Tensor, z: torch.Tensor, scene: torch.Tensor, s: torch.Tensor,
+                 v: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Add the mirror images of every scene that keep {start, goal}: across y = x and y = 1 − x."""
+        st, gl = np.array(self.cfg.start), np.array(self.cfg.goal)
+        if not (np.allclose(st[0], st[1]) and np.allclose(gl[0], gl[1]) and np.allclose(st + gl, 1.0)):
+            raise InvalidInputError(
+                "augment=True needs start and goal on opposite corners of the unit table "
+                f"(start=(a, a), goal=(1-a, 1-a)); got start={st.tolist()}, goal={gl.tolist()}. Set augment=False"
+            )
+        n = len(imgs)
+        diag = imgs.transpose(2, 3).flip(2, 3)  # (x, y) → (y, x)
+        anti = imgs.transpose(2, 3)  # (x, y) → (1 − y, 1 − x)
+        rot = imgs.flip(2, 3)  # (x, y) → (1 − x, 1 − y)
+        zs = [z, z.flip(-1), 1 - z.flip(-1), 1 - z]
+        all_imgs = torch.cat([imgs, diag, anti, rot])
+        return (all_imgs, torch.cat(zs), torch.cat([scene + i * n for i in range(4)]),
+                s.repeat(4, 1), v.repeat(4))
+
+    # --- inference ------------------------------------------------------------------------------------
+    @torch.no_grad()
+    def encode(self, images: np.ndarray) -> np.ndarray:
+        """z_I (posterior mean) of images, shape (n, H, W, 3) → (n, latent_dim)."""
+        return self.net.encode(images_to_tensor(images, self.cfg.image_size))[0].numpy()
+
+    @torch.no_grad()
+    def predict_proba(self, images: np.ndarray, z: np.ndarray, user_type: str | Sequence[float] | dict,
+                      scene: np.ndarray | None = None) -> np.ndarray:
+        """p(valid | I, z_θ, s).
+
+        Args:
+            images: array, shape (n_scenes, H, W, 3) (or one image).
+            z: array, shape (n, 2), control points (fit them from point sequences with ``bezier``).
+            user_type: a type name or blend weights.
+            scene: int array, shape (n,), image of each z (default: 0 for one image, else arange).
+
+        Returns:
+            array, shape (n,).
+        """
+        zi = self.net.encode(images_to_tensor(images, self.cfg.image_size))[0]
+        z = check_finite(np.atleast_2d(z), "control points z")
+        if scene is None:
+            scene = np.zeros(len(z), int) if len(zi) == 1 else np.arange(len(z))
+        scene = np.asarray(scene, int)
+        if len(scene) != len(z) or scene.max() >= len(zi):
+            raise InvalidInputError("scene must give one valid image index per control point")
+        s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z), -1)
+        return torch.sigmoid(self.net.logit(zi[scene], self._norm_z(z), s)).numpy()
+
+    def predict_trajectories(self, image: np.ndarray, trajectories: Sequence[np.ndarray],
+                             user_type: str) -> np.ndarray:
+        """Validity probabilities of point sequences in one scene; array, shape (n,)."""
+        z = fit_control_points(trajectories, np.array(self.cfg.start), np.array(self.cfg.goal), self.cfg.endpoint_tol)
+        return self.predict_proba(image, z, user_type)
+
+    def sample_valid(self, image: np.ndarray, user_type: str | Sequence[float] | dict, n: int,
+                     rng: np.random.Generator, n_proposals: int = 4000, threshold: float = 0.5
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Sample p(z_θ | valid, I, s) ∝ C_s(z_I, z_θ) · U(z_θ) by rejection; cluster into bundles.
+
+        Returns:
+            (z, bundle): array, shape (m ≤ n, 2), accepted control points, and int array, shape (m,),
+            the bundle (cluster of valid solutions, DBSCAN) of each; -1 for isolated samples.
+        """
+        from sklearn.cluster import DBSCAN
+
+        prop = rng.uniform(self.z_low, self.z_high, size=(n_proposals, 2))
+        p = self.predict_proba(image, prop, user_type)
+        keep = (rng.uniform(size=len(p)) < p) & (p > threshold)
+        z = prop[keep][:n]
+        if len(z) == 0:
+            return z, np.zeros(0, int)
+        eps = 0.06 * float(np.linalg.norm(self.z_high - self.z_low))
+        labels = DBSCAN(eps=eps, min_samples=max(3, len(z) // 50)).fit_predict(z)
+        return z, labels
+
+    def edit(self, image: np.ndarray, z0: np.ndarray, user_type: str | Sequence[float] | dict,
+             steps: int = 30, lr: float = 0.04) -> np.ndarray:
+        """Move control points towards validity under ``user_type`` by gradient ascent on log C_s.
+
+        Args:
+            image: array, shape (H, W, 3), the scene.
+            z0: array, shape (n, 2), initial control points.
+
+        Returns:
+            array, shape (steps + 1, n, 2): the path of every control point (first row = z0).
+        """
+        zi = self.net.encode(images_to_tensor(image, self.cfg.image_size))[0].detach()
+        z0 = check_finite(np.atleast_2d(z0), "initial control points")
+        zn = self._norm_z(z0).clone().requires_grad_(True)
+        s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z0), -1)
+        opt = torch.optim.Adam([zn], lr=lr)
+        scale = float(np.linalg.norm(np.array(self.cfg.goal) - np.array(self.cfg.start)))
+        c = (np.array(self.cfg.start) + np.array(self.cfg.goal)) / 2
+        path = [z0.copy()]
+        for _ in range(steps):
+            logit = self.net.logit(zi.expand(len(z0), -1), zn, s)
+            loss = -nn.functional.logsigmoid(logit).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            path.append(zn.detach().numpy() * scale + c)
+        return np.stack(path)
+
+    def path(self, z: np.ndarray, n_points: int = 50) -> np.ndarray:
+        """Bz⁻¹: executable point sequence(s) of control point(s) z."""
+        return bezier_path(z, np.array(self.cfg.start), np.array(self.cfg.goal), n_points)
+
+    # --- persistence -----------------------------------------------------------------------------------
+    def save(self, folder: str | Path) -> Path:
+        """Write ``config.json`` + ``model.safetensors`` into ``folder``."""
+        out = Path(folder)
+        out.mkdir(parents=True, exist_ok=True)
+        doc = asdict(self.cfg)
+        doc["z_box"] = [self.z_low.tolist(), self.z_high.tolist()]
+        (out / "config.json").write_text(json.dumps(doc, indent=2))
+        save_file({k: v.contiguous() for k, v in self.net.state_dict().items()}, str(out / "model.safetensors"))
+        return out
+
+    @classmethod
+    def load(cls, folder: str | Path) -> SpecificationModel:
+        """Inverse of :meth:`save`."""
+        folder = Path(folder)
+        if not (folder / "config.json").exists() or not (folder / "model.safetensors").exists():
+            raise InvalidInputError(f"{folder} must hold config.json and model.safetensors")
+        doc = json.loads((folder / "config.json").read_text())
+        box = doc.pop("z_box", None)
+        model = cls(SpecificationConfig(**doc))
+        model.net.load_state_dict(load_file(str(folder / "model.safetensors")))
+        model.net.eval()
+        if box is not None:
+            model.z_low, model.z_high = np.array(box[0]), np.array(box[1])
+        return model
