@@ -10,8 +10,7 @@ from skillweave.sweep import SweepBackend
 
 
 def test_random_walk_reproduction_small(tmp_path):
-    cfg = replace(make_config(quick=True, seeds=12), grid=(0.0, 0.5), smdp_train_episodes=1200,
-                  smdp_eval_every=50, smdp_eval_seeds=10)
+    cfg = replace(make_config(quick=True, seeds=12), grid=(0.0, 0.5))
     r = run(cfg, tmp_path, SweepBackend(workers=2, progress=False))
     doc = json.loads((tmp_path / "random-walk.json").read_text())
     for key in ("walk19", "walk100", "heatmap", "baselines", "smdp_q", "machine", "config", "durations"):

@@ -74,7 +74,7 @@ def train_minibatch(
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
-            total += float(loss) * len(idx)
+            total += float(loss.detach()) * len(idx)
             count += len(idx)
         report.train_loss.append(total / max(count, 1))
         report.epochs_run = epoch + 1

@@ -160,9 +160,8 @@ class DMPSkill(Skill):
             raise InvalidInputError(f"DMPSkill action must be 'target' or 'delta', got {action!r}")
         n = model.n_dims
         space = gym.spaces.Box(low, high, (n,), np.float64)
-        bound = np.inf if action == "delta" else high
-        super().__init__(name, space, gym.spaces.Box(-bound if action == "delta" else low, bound, (n,), np.float64),
-                         dynamics)
+        act_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64) if action == "delta" else space
+        super().__init__(name, space, act_space, dynamics)
         self.model, self.goal, self.state_key = model, goal, state_key
         self.dims = None if dims is None else list(dims)
         self.action_mode, self._to_env, self._can_start = action, to_env, can_start

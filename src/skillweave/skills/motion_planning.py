@@ -237,7 +237,7 @@ class JointSpacePlanner:
 
         ss.setStateValidityChecker(valid)
         ss.getSpaceInformation().setStateValidityCheckingResolution(self.config.resolution)
-        start, goal = ob.State(space), ob.State(space)
+        start, goal = space.allocState(), space.allocState()
         for i in range(7):
             start[i] = float(q_start[i])
             goal[i] = float(q_goal[i])

@@ -258,7 +258,7 @@ class SpecificationModel:
             loss.backward()
             opt.step()
             sched.step()
-        self.history.append({"rec": float(rec), "kl": float(kl), "bce": float(bce)})
+        self.history.append({"rec": float(rec.detach()), "kl": float(kl.detach()), "bce": float(bce.detach())})
         self.net.eval()
         return self
 

@@ -1,0 +1,154 @@
+"""Decision latency of one Eq. 10 composer decision: vectorised vs a naive per-skill, per-sample loop.
+
+Setting (issue 2): 5 skills x horizon 10 x 16 samples, learned MLP dynamics over a 32-d latent and an MLP
+goal scorer. Three ways, measured in the same run on the same models:
+
+- ``vectorised``: ``Composer.decide`` — all skills' dynamics stacked (``MLPDynamics.sample_many``, one
+  batched matmul per layer per step) and all 5 x 16 final states scored in one call;
+- ``per_skill``: ``Composer.decide`` with batching across skills switched off (one ``sample`` per skill);
+- ``naive``: what one writes without thinking about batching: a Python loop over skills and samples that
+  steps a torch MLP one state at a time and scores each predicted state separately.
+
+    python benchmarks/bench_composer.py [--json FILE] [--reps 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.core import IdentityEncoder, Skill
+from skillweave.core.results import machine_info
+from skillweave.dynamics.mlp import LOG_STD_MAX, LOG_STD_MIN, MLPDynamics, _TorchMLP
+
+N_SKILLS, HORIZON, SAMPLES, LATENT = 5, 10, 16, 32
+
+
+class MLPScorer:
+    """A small torch MLP goal scorer over latents: R^32 -> [0, 1]."""
+
+    def __init__(self, latent: int, seed: int = 0) -> None:
+        torch.manual_seed(seed)
+        self.net = nn.Sequential(nn.Linear(latent, 64), nn.Tanh(), nn.Linear(64, 64), nn.Tanh(), nn.Linear(64, 1))
+        self.net.eval()
+
+    @torch.no_grad()
+    def score(self, states: np.ndarray) -> np.ndarray:
+        x = torch.from_numpy(np.asarray(states, dtype=np.float32))
+        return torch.sigmoid(self.net(x))[:, 0].numpy().astype(np.float64)
+
+
+class LatentSkill(Skill):
+    """A skill that is only its dynamics model here: always applicable, never run."""
+
+    def __init__(self, name: str, dynamics: MLPDynamics) -> None:
+        box = gym.spaces.Box(-np.inf, np.inf, (LATENT,), np.float32)
+        super().__init__(name, box, box, dynamics)
+
+    def observe(self, s):
+        return np.asarray(s, np.float32)
+
+    def act(self, o):
+        return o
+
+    def can_start(self, s):
+        return True
+
+    def termination(self, s):
+        return 1.0
+
+
+class _Unbatched:
+    """Hides ``sample_many`` so the composer falls back to one ``sample`` call per skill."""
+
+    def __init__(self, m: MLPDynamics) -> None:
+        self.m = m
+
+    def sample(self, states, n_steps, n_samples, rng):
+        return self.m.sample(states, n_steps, n_samples, rng)
+
+
+def naive_decide(models: list[MLPDynamics], nets: list[_TorchMLP], scorer: MLPScorer, state: np.ndarray,
+                 gen: torch.Generator) -> int:
+    best, best_score = -1, -np.inf
+    with torch.no_grad():
+        for i, (m, net) in enumerate(zip(models, nets)):
+            mean_in, std_in = torch.from_numpy(m.in_mean), torch.from_numpy(m.in_std)
+            scale = torch.from_numpy(m.out_scale)
+            total = 0.0
+            for _ in range(SAMPLES):
+                s = torch.from_numpy(state.astype(np.float32))[None]
+                for _ in range(HORIZON):
+                    h = net((s - mean_in) / std_in)
+                    mu, log_std = h[:, 1 : 1 + LATENT], h[:, 1 + LATENT :]
+                    eps = torch.randn(mu.shape, generator=gen)
+                    s = s + (mu + torch.exp(log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)) * eps) * scale
+                total += float(scorer.score(s.numpy())[0])
+            if total / SAMPLES > best_score:
+                best, best_score = i, total / SAMPLES
+    return best
+
+
+def _time(fn, reps: int) -> float:
+    for _ in range(max(3, reps // 20)):
+        fn()
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts) * 1e3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--reps", type=int, default=200)
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+
+    models = [MLPDynamics(LATENT, hidden=64, n_layers=2, seed=i) for i in range(N_SKILLS)]
+    scorer = MLPScorer(LATENT)
+    cfg = ComposerConfig(horizon=HORIZON, n_samples=SAMPLES)
+    vec = Composer([LatentSkill(f"s{i}", m) for i, m in enumerate(models)], scorer, IdentityEncoder(), cfg)
+    per = Composer([LatentSkill(f"s{i}", _Unbatched(m)) for i, m in enumerate(models)], scorer,  # type: ignore[arg-type]
+                   IdentityEncoder(), cfg)
+    nets = [_TorchMLP(m).eval() for m in models]
+    state = np.random.default_rng(0).standard_normal(LATENT)
+    rng = np.random.default_rng(1)
+    gen = torch.Generator().manual_seed(1)
+
+    vec_ms = _time(lambda: vec.decide(state, rng), args.reps)
+    per_ms = _time(lambda: per.decide(state, rng), args.reps)
+    naive_ms = _time(lambda: naive_decide(models, nets, scorer, state, gen), max(10, args.reps // 10))
+    out = {
+        "setting": {"skills": N_SKILLS, "horizon": HORIZON, "samples": SAMPLES, "latent": LATENT},
+        "vectorised_ms": vec_ms,
+        "per_skill_ms": per_ms,
+        "naive_ms": naive_ms,
+        "ratio": naive_ms / vec_ms,
+        "ratio_vs_per_skill": per_ms / vec_ms,
+        "targets": {"ratio_min": 10.0, "vectorised_ms_max": 5.0},
+        "machine": machine_info(),
+    }
+    print(f"one decision, {N_SKILLS} skills x {HORIZON} steps x {SAMPLES} samples, latent {LATENT}:")
+    print(f"  vectorised (Composer.decide, stacked skills) {vec_ms:8.3f} ms")
+    print(f"  per-skill  (Composer.decide, no stacking)    {per_ms:8.3f} ms   ({per_ms / vec_ms:.1f}x slower)")
+    print(f"  naive loop (per skill, per sample, torch)    {naive_ms:8.3f} ms   ({naive_ms / vec_ms:.1f}x slower)")
+    print(f"ratio naive/vectorised = {out['ratio']:.1f}x (target >= 10x); vectorised {vec_ms:.2f} ms (target < 5 ms)")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

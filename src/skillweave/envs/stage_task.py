@@ -1,0 +1,211 @@
+"""A fast multi-stage pick-transport-insert task with image observations (NumPy rendering).
+
+A gripper (blue ring) must pick a block (red square), carry it across the workspace and insert it
+into a slot (green outline). The slot is offset from its nominal place by a random amount that only
+the image shows, so a skill that goes to the nominal slot rarely inserts the block; a closed-loop
+image policy is needed for the last stage. Workspace [0, 1]², y up.
+
+Observation (dict):
+    ``observation.state``: float64 (5,): gripper x, y; block x, y; held flag.
+    ``observation.images.top``: uint8 (S, S, 3) top-down view.
+Action: float32 (3,) in [-1, 1]: gripper velocity (× ``max_speed`` per step) and grip command
+(> 0.5 grasps when the gripper is within ``grasp_radius`` of the block, < −0.5 releases).
+Success (terminated, ``info["success"]``): the block centre within ``tolerance`` (∞-norm) of the slot.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from skillweave.core.episode import Episode
+
+STATE_KEY = "observation.state"
+IMAGE_KEY = "observation.images.top"
+NOMINAL_SLOT = np.array([0.75, 0.45])
+
+
+@dataclass(frozen=True)
+class StageTaskConfig:
+    """Task geometry and limits.
+
+    Args:
+        image_size: S, rendered image side (multiple of 8 for the VAE decoder).
+        max_speed: gripper displacement per step at |action| = 1.
+        slot_offset: the slot is NOMINAL_SLOT + U(−slot_offset, slot_offset)².
+        tolerance: insertion tolerance (∞-norm).
+        grasp_radius: grasp succeeds within this distance (∞-norm).
+        max_steps: episode truncation.
+    """
+
+    image_size: int = 32
+    max_speed: float = 0.04
+    slot_offset: float = 0.1
+    tolerance: float = 0.035
+    grasp_radius: float = 0.04
+    max_steps: int = 300
+
+
+class StageTaskEnv(gym.Env):
+    """Pick → transport → insert; see module docstring."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, config: StageTaskConfig | None = None, render_mode: str | None = "rgb_array", **kwargs: Any):
+        self.config = config or StageTaskConfig(**kwargs)
+        s = self.config.image_size
+        self.render_mode = render_mode
+        self.observation_space = gym.spaces.Dict({
+            STATE_KEY: gym.spaces.Box(0.0, 1.0, (5,), np.float64),
+            IMAGE_KEY: gym.spaces.Box(0, 255, (s, s, 3), np.uint8),
+        })
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        # pixel centres in workspace units; row 0 is the top (y = 1)
+        c = (np.arange(s) + 0.5) / s
+        self._x, self._y = c[None, :], c[::-1][:, None]
+        self.gripper = np.zeros(2)
+        self.block = np.zeros(2)
+        self.slot = NOMINAL_SLOT.copy()
+        self.held = False
+        self.steps = 0
+
+    # -- state -----------------------------------------------------------------------------------------
+    def get_state(self) -> dict[str, Any]:
+        """The full simulator state (including the hidden slot position)."""
+        return {"gripper": self.gripper.tolist(), "block": self.block.tolist(), "slot": self.slot.tolist(),
+                "held": self.held, "steps": self.steps}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        r = self.np_random
+        self.gripper = r.uniform(0.05, 0.35, 2)
+        self.block = np.array([r.uniform(0.1, 0.4), r.uniform(0.6, 0.9)])
+        self.slot = NOMINAL_SLOT + r.uniform(-self.config.slot_offset, self.config.slot_offset, 2)
+        self.held, self.steps = False, 0
+        state = (options or {}).get("state")
+        if state is not None:  # restart from a recorded state (used to collect per-skill rollouts)
+            self.gripper = np.asarray(state["gripper"], float).copy()
+            self.block = np.asarray(state["block"], float).copy()
+            self.slot = np.asarray(state["slot"], float).copy()
+            self.held = bool(state["held"])
+            self.steps = int(state.get("steps", 0))
+        return self._obs(), {"success": False}
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(3), -1.0, 1.0)
+        cfg = self.config
+        self.gripper = np.clip(self.gripper + a[:2] * cfg.max_speed, 0.0, 1.0)
+        if a[2] > 0.5 and not self.held and np.abs(self.gripper - self.block).max() < cfg.grasp_radius:
+            self.held = True
+        elif a[2] < -0.5:
+            self.held = False
+        if self.held:
+            self.block = self.gripper.copy()
+        self.steps += 1
+        success = bool(np.abs(self.block - self.slot).max() < cfg.tolerance)
+        truncated = self.steps >= cfg.max_steps and not success
+        return self._obs(), float(success), success, truncated, {"success": success}
+
+    # -- rendering -------------------------------------------------------------------------------------
+    def _box(self, centre: np.ndarray, half: float) -> np.ndarray:
+        # anti-aliased coverage of an axis-aligned square, so sub-pixel positions stay visible
+        px = 1.0 / self.config.image_size
+        cx = np.clip((half - np.abs(self._x - centre[0])) / px + 0.5, 0.0, 1.0)
+        cy = np.clip((half - np.abs(self._y - centre[1])) / px + 0.5, 0.0, 1.0)
+        return cy * cx
+
+    def render(self) -> np.ndarray:
+        px = 1.0 / self.config.image_size
+        img = np.full((self.config.image_size, self.config.image_size, 3), 0.92)
+        ring = lambda c, h: np.clip(self._box(c, h) - self._box(c, h - 1.2 * px), 0, 1)  # noqa: E731
+        layers = [
+            (ring(self.slot, 0.075), (0.1, 0.65, 0.2)),
+            (self._box(self.block, 0.045), (0.85, 0.15, 0.1)),
+            (ring(self.gripper, 0.065), (0.15, 0.25, 0.9)),
+        ]
+        for mask, colour in layers:
+            img = img * (1 - mask[..., None]) + mask[..., None] * np.asarray(colour)
+        return (img * 255 + 0.5).astype(np.uint8)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        state = np.array([*self.gripper, *self.block, float(self.held)])
+        return {STATE_KEY: state, IMAGE_KEY: self.render()}
+
+
+@dataclass(frozen=True)
+class DemonstratorConfig:
+    """Scripted demonstrator: per-stage speed fractions drawn from ``speed_range`` and random pauses,
+    so demonstrations of the same task have different lengths and are not time-aligned.
+
+    Args:
+        arc_height: the transport path bulges this far above the straight line (the DMP learns the shape).
+        pause_prob: per-step probability of a pause of 1-4 idle frames.
+    """
+
+    speed_range: tuple[float, float] = (0.35, 1.0)
+    arc_height: float = 0.15
+    pause_prob: float = 0.04
+
+
+def transport_waypoints(start: np.ndarray, goal: np.ndarray, arc_height: float, n: int) -> np.ndarray:
+    """The demonstrated transport path: an arc from ``start`` to ``goal``, shape (n, 2)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    line = start + s * (goal - start)
+    return line + np.array([0.0, arc_height]) * np.sin(np.pi * s)
+
+
+def demonstrate(env: StageTaskEnv, rng: np.random.Generator, config: DemonstratorConfig | None = None,
+                seed: int | None = None, stages: tuple[str, ...] = ("reach", "transport", "insert"),
+                options: dict[str, Any] | None = None) -> Episode:
+    """Run the scripted demonstrator (privileged: it sees the slot) and record an :class:`Episode`.
+
+    Features: ``observation.state``, ``observation.images.top``, ``action`` (the action taken at each
+    frame; the final frame repeats a zero action), ``stage`` (0 reach, 1 transport, 2 insert).
+    """
+    cfg = config or DemonstratorConfig()
+    obs, _ = env.reset(seed=seed, options=options)
+    e = env
+    v = env.config.max_speed
+    frames: list[dict[str, np.ndarray]] = []
+
+    def record(action: np.ndarray, stage: int) -> bool:
+        nonlocal obs
+        frames.append({STATE_KEY: obs[STATE_KEY], IMAGE_KEY: obs[IMAGE_KEY],
+                       "action": action.astype(np.float32), "stage": np.array(stage, np.int64)})
+        obs, _, term, trunc, _ = env.step(action)
+        return term or trunc
+
+    def go(target: np.ndarray, speed: float, grip: float, stage: int) -> bool:
+        while True:
+            d = target - e.gripper
+            if np.abs(d).max() < 1e-6:
+                return False
+            if rng.random() < cfg.pause_prob:
+                for _ in range(int(rng.integers(1, 5))):
+                    if record(np.array([0.0, 0.0, grip]), stage):
+                        return True
+            step = d / max(np.abs(d).max(), 1e-9) * min(np.abs(d).max(), speed * v)
+            if record(np.array([*(step / v), grip]), stage):
+                return True
+
+    done = False
+    if "reach" in stages and not done:
+        done = go(e.block.copy(), rng.uniform(*cfg.speed_range), 1.0, 0)
+        done = done or record(np.array([0.0, 0.0, 1.0]), 0)  # grasp
+    if "transport" in stages and not done:
+        speed = rng.uniform(*cfg.speed_range)
+        path = transport_waypoints(e.gripper.copy(), NOMINAL_SLOT, cfg.arc_height, 12)[1:]
+        for wp in path:
+            done = go(wp, speed, 1.0, 1)
+            if done:
+                break
+    if "insert" in stages and not done:
+        done = go(e.slot.copy(), rng.uniform(*cfg.speed_range), 1.0, 2)
+    frames.append({STATE_KEY: obs[STATE_KEY], IMAGE_KEY: obs[IMAGE_KEY],
+                   "action": np.zeros(3, np.float32), "stage": np.array(frames[-1]["stage"] if frames else 0)})
+    feats = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
+    return Episode(feats, {"seed": seed, "success": bool(np.abs(e.block - e.slot).max() < env.config.tolerance),
+                           "slot": e.slot.tolist()})

@@ -1,0 +1,401 @@
+"""Thesis ch. 5, structured space: LfII on 2-D navigation — Tables 8–9, salience, Fig 35–36 (and Fig 33 graph).
+
+Each cell (strategy, seed) runs Algorithm 1 with the noisy expert for ``n_demos`` demonstrations, then
+- Table 8: success of π from uniform starts in each region k (x between target k−1 and k, y ∈ ±π/2,
+  already having visited k targets), reaching target k within ``eval_horizon`` steps;
+- Table 9: IoU of the best-matching node with each target disc (radius 0.2);
+- graph: edges before/after pruning with the demonstrations' node sequences;
+- salience (on the first ``salience_seeds`` seeds): option 1 (avoidance search) and option 2 (simulated Q&A).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from skillweave.core.results import write_results
+from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
+from skillweave.interact.demonstrators import ExpertDemonstrator
+from skillweave.interact.interventions import InterventionConfig, Strategy, attractor_step, limit_norm
+from skillweave.interact.lfii import LfiiConfig, StateMaps, run_lfii
+from skillweave.interact.nodes import NodeConfig, NodeGraph, NodeSet, best_iou, disc_iou
+from skillweave.interact.policy import GPPolicy, GPPolicyConfig
+from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
+from skillweave.sweep import SweepBackend, run_cells
+
+NAME = "lfii-navigation"
+STRATEGIES = tuple(s.value for s in Strategy)
+THESIS_TABLE8 = {
+    "none": [0.55, 0.20, 0.38, 0.37],
+    "random_eps": [0.54, 0.27, 0.35, 0.42],
+    "conditional_random": [0.38, 0.28, 0.34, 0.41],
+    "conditional_lfii": [0.46, 0.64, 0.42, 0.49],
+}
+THESIS_TABLE9 = {
+    "none": [0.45, 0.05, 0.10, 0.08],
+    "random_eps": [0.53, 0.06, 0.09, 0.10],
+    "conditional_random": [0.45, 0.23, 0.27, 0.21],
+    "conditional_lfii": [0.55, 0.85, 0.71, 0.46],
+}
+
+
+@dataclass(frozen=True)
+class Config:
+    """Args:
+    seeds: independent repetitions per strategy.
+    strategies: intervention strategies compared.
+    lfii: Algorithm 1 settings (n_demos = 12 as in Tables 8–9).
+    phase_scale: the visited count enters the policy input multiplied by this; with lengthscale 1 the
+        RBF correlation between different phases is exp(−scale²/2) ≈ 0, i.e. one GP per task phase.
+    eval_starts: starts per region for Table 8.
+    eval_horizon: steps allowed to reach the region's target (1.5× the expert's steps from the farthest start).
+    salience_seeds: seeds (from the first) on which salience is evaluated.
+    n_candidates: option 1 interventions searched per seed (thesis 1e5).
+    qa_samples: option 2 samples per node.
+    grid_step: resolution of the gridded policy used for the option-1 rollouts.
+    rollout_horizon: steps of an option-1 rollout.
+    """
+
+    seeds: int = 10
+    strategies: tuple[str, ...] = STRATEGIES
+    lfii: LfiiConfig = field(
+        default_factory=lambda: LfiiConfig(
+            n_initial=2,
+            n_demos=12,
+            max_steps=400,
+            intervention=InterventionConfig(window=10, threshold=0.02, magnitude=1.0, gain=0.25),
+            policy=GPPolicyConfig(lengthscale=1.0),
+            nodes=NodeConfig(stride=3),
+        )
+    )
+    phase_scale: float = 10.0
+    eval_starts: int = 100
+    eval_horizon: int = 60
+    salience_seeds: int = 3
+    n_candidates: int = 100_000
+    qa_samples: int = 20
+    grid_step: float = 0.05
+    rollout_horizon: int = 250
+
+
+def make_config(quick: bool, seeds: int | None) -> Config:
+    """Full: 10 seeds, salience on 3. Quick: 4 seeds, salience on 1 — the same code and settings."""
+    cfg = Config(seeds=4, salience_seeds=1) if quick else Config()
+    return replace(cfg, seeds=seeds) if seeds is not None else cfg
+
+
+def _maps(phase_scale: float) -> StateMaps:
+    return StateMaps(
+        policy_input=lambda o: np.column_stack([o[:, 0], o[:, 1], phase_scale * o[:, 2]]),
+        node_state=lambda o: o[:, :2],
+    )
+
+
+def evaluate_regions(
+    policy: GPPolicy, task: NavigationTask, phase_scale: float, n: int, horizon: int, rng: np.random.Generator
+) -> list[float]:
+    """Table 8: fraction of uniform starts in each region whose rollout reaches that region's target."""
+    out = []
+    for k in range(task.n_targets):
+        lo, hi = task.region_x(k)
+        pos = np.column_stack([rng.uniform(lo, hi, n), rng.uniform(*task.start_y_range, n)])
+        phase = np.full(n, k)
+        for _ in range(horizon):
+            a = policy.predict(np.column_stack([pos, phase_scale * phase]))
+            pos = task.clip(pos + a)
+            phase = np.minimum(task.advance(pos, phase), k + 1)
+        out.append(float((phase > k).mean()))
+    return out
+
+
+class GridPolicy:
+    """π tabulated on a grid per task phase and bilinearly interpolated (cheap for 1e5 parallel rollouts)."""
+
+    def __init__(self, policy: GPPolicy, task: NavigationTask, phase_scale: float, step: float):
+        (xl, xh), (yl, yh) = task.bounds
+        self.xs = np.arange(xl, xh + step, step)
+        self.ys = np.arange(yl, yh + step, step)
+        self.step, self.x0, self.y0 = step, xl, yl
+        gx, gy = np.meshgrid(self.xs, self.ys, indexing="ij")
+        flat = np.column_stack([gx.ravel(), gy.ravel()])
+        tables = []
+        for k in range(task.n_targets):
+            a = policy.predict(np.column_stack([flat, np.full(len(flat), phase_scale * k)]))
+            tables.append(a.reshape(len(self.xs), len(self.ys), -1))
+        self.table = np.stack(tables)  # (n_phases, nx, ny, 2)
+
+    def __call__(self, pos: np.ndarray, phase: np.ndarray) -> np.ndarray:
+        fx = np.clip((pos[:, 0] - self.x0) / self.step, 0, len(self.xs) - 1.000001)
+        fy = np.clip((pos[:, 1] - self.y0) / self.step, 0, len(self.ys) - 1.000001)
+        ix, iy = fx.astype(int), fy.astype(int)
+        wx, wy = (fx - ix)[:, None], (fy - iy)[:, None]
+        p = np.minimum(phase, self.table.shape[0] - 1)
+        t = self.table
+        return (
+            (1 - wx) * (1 - wy) * t[p, ix, iy]
+            + wx * (1 - wy) * t[p, ix + 1, iy]
+            + (1 - wx) * wy * t[p, ix, iy + 1]
+            + wx * wy * t[p, ix + 1, iy + 1]
+        )
+
+
+class NavAvoidanceSimulator:
+    """Option-1 rollouts: start (0, U(±π/2)); at a random step push with the training intervention
+    (magnitude M, k steps, same attractor) in a random direction; π continues from wherever it is."""
+
+    def __init__(self, grid: GridPolicy, task: NavigationTask, icfg: InterventionConfig, horizon: int, push_until: int):
+        self.grid, self.task, self.icfg, self.horizon, self.push_until = grid, task, icfg, horizon, push_until
+
+    def rollout(self, n: int, centers: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        task, icfg = self.task, self.icfg
+        pos = task.sample_start(rng, n)
+        phase = np.zeros(n, dtype=int)
+        t_push = rng.integers(0, self.push_until, size=n)
+        theta = rng.uniform(-np.pi, np.pi, size=n)
+        target = icfg.magnitude * np.column_stack([np.cos(theta), np.sin(theta)])
+        offset = np.zeros((n, 2))
+        c = centers[None].astype(np.float32)
+        min_d2 = ((pos[:, None].astype(np.float32) - c) ** 2).sum(-1)
+        for t in range(self.horizon):
+            live = phase < task.n_targets
+            if not live.any():
+                break
+            a = self.grid(pos, phase)
+            pushing = (t >= t_push) & (t < t_push + icfg.window)
+            if pushing.any():
+                ap = limit_norm(attractor_step(a[pushing], target[pushing], offset[pushing], icfg.gain),
+                                icfg.max_action_norm)
+                a[pushing] = ap
+                offset[pushing] += ap
+            a[~live] = 0.0
+            pos = task.clip(pos + a)
+            phase = task.advance(pos, phase)
+            np.minimum(min_d2, ((pos[:, None].astype(np.float32) - c) ** 2).sum(-1), out=min_d2)
+        return np.sqrt(min_d2, dtype=np.float64), phase >= task.n_targets
+
+
+def _region_kept(centers: np.ndarray, radii: np.ndarray, keep: np.ndarray, task: NavigationTask) -> list[bool]:
+    """A target region survives when some kept node's ball overlaps its disc."""
+    out = []
+    for tgt in task.targets:
+        d = np.linalg.norm(centers[keep] - tgt, axis=1)
+        out.append(bool(np.any(d < radii[keep] + task.radius)))
+    return out
+
+
+def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[str, Any]:
+    """One (strategy, seed): Algorithm 1, then Tables 8–9, graph pruning and (optionally) salience."""
+    t0 = time.perf_counter()
+    task = NavigationTask()
+    maps = _maps(config.phase_scale)
+    env = Navigation2DEnv(task, max_steps=config.lfii.max_steps)
+    # The same seed gives the same initial demonstrations for every strategy (paired comparison).
+    rng = np.random.default_rng(seed)
+    lcfg = replace(config.lfii, strategy=Strategy(strategy))
+    res = run_lfii(env, ExpertDemonstrator(task.targets, step=0.1, noise=0.1), maps, lcfg, rng)
+    t_lfii = time.perf_counter() - t0
+    eval_rng = np.random.default_rng(10_000 + seed)  # same starts for every strategy
+    table8 = evaluate_regions(res.policy, task, config.phase_scale, config.eval_starts, config.eval_horizon, eval_rng)
+    nodes: NodeSet = res.nodes
+    centers, radii = nodes.centers, nodes.radii
+    table9 = [best_iou(centers, radii, task.targets[k], task.radius) for k in range(task.n_targets)]
+    graph = NodeGraph(len(nodes))
+    edges_before = graph.n_edges
+    graph.prune([nodes.assign(maps.node_state(d.observations)) for d in res.demos])
+    out: dict[str, Any] = {
+        "strategy": strategy,
+        "seed": seed,
+        "table8": table8,
+        "table9": table9,
+        "n_nodes": len(nodes),
+        "edges_before": edges_before,
+        "edges_after": graph.n_edges,
+        "pushed_steps": int(sum(d.intervened.sum() for d in res.demos)),
+        "total_steps": int(sum(len(d) for d in res.demos)),
+        "interventions": int(sum(np.sum(np.diff(d.intervened.astype(int), prepend=0) == 1) for d in res.demos)),
+        "demos_succeeded": int(sum(d.success for d in res.demos)),
+        "seconds_lfii": t_lfii,
+    }
+    if seed_index < config.salience_seeds:
+        t1 = time.perf_counter()
+        srng = np.random.default_rng(20_000 + seed)
+        grid = GridPolicy(res.policy, task, config.phase_scale, config.grid_step)
+        push_until = int(np.median([len(d) for d in res.demos[: lcfg.n_initial]]))
+        sim = NavAvoidanceSimulator(grid, task, lcfg.intervention, config.rollout_horizon, push_until)
+        opt1 = salience_by_avoidance(centers, radii, sim, config.n_candidates, srng)
+        expert = RegionExpert(task.targets, task.radius)
+        opt2 = salience_by_query(centers, radii, expert, config.qa_samples, srng)
+        out["salience"] = {
+            name: {
+                "candidates_before": len(nodes),
+                "candidates_after": int(flags.sum()),
+                "true_regions_kept": int(sum(_region_kept(centers, radii, flags, task))),
+                "regions_kept": _region_kept(centers, radii, flags, task),
+                "salient": flags.tolist(),
+            }
+            for name, flags in (("option1", opt1.salient), ("option2", opt2))
+        }
+        out["salience"]["option1"]["clearance"] = opt1.clearance.tolist()
+        out["salience"]["option1"]["best_rollout_success"] = opt1.success.tolist()
+        out["salience"]["option2"]["questions"] = expert.n_questions
+        out["seconds_salience"] = time.perf_counter() - t1
+    if seed_index == 0:  # material for the figures
+        out["figure"] = {
+            "centers": centers.tolist(),
+            "radii": radii.tolist(),
+            "adjacency": np.argwhere(np.triu(graph.adjacency)).tolist(),
+            "demos": [
+                {"xy": d.observations[:, :2].tolist(), "intervened": d.intervened.tolist()} for d in res.demos
+            ],
+        }
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
+    results: dict[str, Any] = {"table8": {}, "table9": {}, "table8_std": {}, "table9_std": {}, "per_strategy": {}}
+    for s in config.strategies:
+        mine = [c for c in cells if c["strategy"] == s]
+        t8 = np.array([c["table8"] for c in mine])
+        t9 = np.array([c["table9"] for c in mine])
+        results["table8"][s] = t8.mean(0).round(4).tolist()
+        results["table9"][s] = t9.mean(0).round(4).tolist()
+        results["table8_std"][s] = t8.std(0).round(4).tolist()
+        results["table9_std"][s] = t9.std(0).round(4).tolist()
+        sal = [c["salience"] for c in mine if "salience" in c]
+        per: dict[str, Any] = {
+            key: float(np.mean([c[key] for c in mine]))
+            for key in ("n_nodes", "edges_before", "edges_after", "pushed_steps", "total_steps", "interventions",
+                        "demos_succeeded")
+        }
+        if sal:
+            per["salience"] = {
+                opt: {
+                    k: float(np.mean([x[opt][k] for x in sal]))
+                    for k in ("candidates_before", "candidates_after", "true_regions_kept")
+                }
+                for opt in ("option1", "option2")
+            }
+        results["per_strategy"][s] = per
+    main = "conditional_lfii" if "conditional_lfii" in config.strategies else config.strategies[-1]
+    results["salience"] = dict(results["per_strategy"][main].get("salience", {}))
+    for opt, v in results["salience"].items():
+        before = v["candidates_before"]
+        v["reduction"] = round(1 - v["candidates_after"] / before, 4) if before else None
+        v["strategy"] = main
+        v["n_seeds"] = min(config.salience_seeds, config.seeds)
+    results["thesis"] = {"table8": THESIS_TABLE8, "table9": THESIS_TABLE9}
+    results["targets_met"] = _targets(results, config)
+    return results
+
+
+def _targets(results: dict[str, Any], config: Config) -> dict[str, bool]:
+    """Issue target: conditional LfII best (ties allowed) in regions 1–3 of both tables."""
+    if "conditional_lfii" not in config.strategies:
+        return {}
+    out = {}
+    for table in ("table8", "table9"):
+        t = results[table]
+        for k in (1, 2, 3):
+            out[f"{table}_region{k}"] = all(t["conditional_lfii"][k] >= t[s][k] - 1e-9 for s in t)
+    return out
+
+
+def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle
+
+    task = NavigationTask()
+    firsts = {c["strategy"]: c for c in cells if "figure" in c}
+    names = [s for s in config.strategies if s in firsts]
+    paths = []
+
+    # Fig 35: nodes (light), salient after option 1 / option 2, true regions (red).
+    rows = ("all nodes", "salient: option 1 (avoidance)", "salient: option 2 (Q&A)")
+    fig, axes = plt.subplots(3, len(names), figsize=(4.2 * len(names), 7.5), squeeze=False)
+    for j, s in enumerate(names):
+        c, fg = firsts[s], firsts[s]["figure"]
+        flags = [np.ones(len(fg["radii"]), bool)]
+        for opt in ("option1", "option2"):
+            flags.append(np.array(c["salience"][opt]["salient"]) if "salience" in c else np.zeros(len(fg["radii"]), bool))
+        for i, keep in enumerate(flags):
+            ax = axes[i, j]
+            for (cx, cy), r, k in zip(fg["centers"], fg["radii"], keep):
+                if k:
+                    ax.add_patch(Circle((cx, cy), r, color="tab:blue", alpha=0.25))
+            for tx, ty in task.targets:
+                ax.add_patch(Circle((tx, ty), task.radius, color="tab:red", alpha=0.6))
+            ax.set_xlim(-0.5, 4 * np.pi + 0.5)
+            ax.set_ylim(-2.2, 2.2)
+            ax.set_aspect("equal")
+            ax.set_title(f"{s}: {rows[i]} ({int(np.sum(keep))})", fontsize=8)
+    fig.tight_layout()
+    p = out_dir / f"{NAME}_fig35.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(str(p))
+
+    # Fig 36-style: the demonstrations with intervened segments marked; plus the pruned graph (Fig 33 G2).
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 5.2), squeeze=False)
+    for j, s in enumerate(names):
+        fg = firsts[s]["figure"]
+        ax = axes[0, j]
+        for d in fg["demos"]:
+            xy, pushed = np.array(d["xy"]), np.array(d["intervened"], bool)
+            ax.plot(xy[:, 0], xy[:, 1], lw=0.7, color="0.4")
+            seg = np.flatnonzero(pushed)
+            ax.scatter(xy[seg, 0], xy[seg, 1], s=3, color="tab:orange", zorder=3)
+        for tx, ty in task.targets:
+            ax.add_patch(Circle((tx, ty), task.radius, color="tab:red", alpha=0.6))
+        ax.set_title(f"{s}: demonstrations (orange: intervened)", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.5, 4 * np.pi + 0.5)
+        ax.set_ylim(-2.5, 2.5)
+        ax = axes[1, j]
+        centers = np.array(fg["centers"])
+        for a, b in fg["adjacency"]:
+            ax.plot(centers[[a, b], 0], centers[[a, b], 1], lw=0.5, color="tab:green")
+        ax.scatter(centers[:, 0], centers[:, 1], s=6, color="tab:blue")
+        ax.set_title(f"{s}: pruned graph ({len(fg['adjacency'])} edges)", fontsize=8)
+        ax.set_aspect("equal")
+        ax.set_xlim(-0.5, 4 * np.pi + 0.5)
+        ax.set_ylim(-2.5, 2.5)
+    fig.tight_layout()
+    p = out_dir / f"{NAME}_fig36.png"
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    paths.append(str(p))
+    return paths
+
+
+def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
+    """All (strategy, seed) cells → Tables 8–9, salience summary, figures, ``lfii-navigation.json``."""
+    t0 = time.perf_counter()
+    seeds = list(range(config.seeds))
+    cells = [
+        {"strategy": s, "seed": seed, "seed_index": i, "config": config}
+        for i, seed in enumerate(seeds)
+        for s in config.strategies
+    ]
+    # Salience cells are the slow ones: start them first so the pool stays busy.
+    cells.sort(key=lambda c: c["seed_index"] >= config.salience_seeds)
+    outputs = run_cells(run_cell, cells, backend, desc=NAME)
+    t_cells = time.perf_counter() - t0
+    results = _aggregate(outputs, config)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results["figures"] = _figures(outputs, config, out_dir)
+    results["cells"] = [{k: v for k, v in c.items() if k != "figure"} for c in outputs]
+    durations = {"cells_s": t_cells, "total_s": time.perf_counter() - t0}
+    write_results(out_dir, NAME, results, config=config, seeds=seeds, durations=durations)
+    return results
+
+
+__all__ = ["Config", "disc_iou", "make_config", "run", "run_cell"]

@@ -1,0 +1,34 @@
+"""The command line: listing, inspecting a trace, and the reproduce entry on a tiny config."""
+
+from __future__ import annotations
+
+from skillweave.cli import build_parser, main
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.core import IdentityEncoder
+from skillweave.envs.random_walk import RandomWalkEnv
+from skillweave.experiments.registry import EXPERIMENTS, get_experiment
+from skillweave.scoring.oracle import ProgressOracle
+from skillweave.skills.random_walk import make_thesis_skills
+
+
+def test_list_and_registry(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    for name in EXPERIMENTS:
+        assert name in out
+    assert hasattr(get_experiment("random-walk"), "make_config")
+
+
+def test_inspect_trace(tmp_path, capsys):
+    trace = Composer(make_thesis_skills(19), ProgressOracle(1, 20), IdentityEncoder(),
+                     ComposerConfig(n_samples=4)).run(RandomWalkEnv(19), seed=0)
+    path = tmp_path / "trace.json"
+    trace.to_json(path)
+    assert main(["inspect", "trace", str(path)]) == 0
+    assert (tmp_path / "trace.png").exists()
+    assert "activations" in capsys.readouterr().out
+
+
+def test_reproduce_arguments_parse():
+    args = build_parser().parse_args(["reproduce", "random-walk", "--quick", "--seeds", "3", "--backend", "ray"])
+    assert args.quick and args.seeds == 3 and args.backend == "ray"
