@@ -40,7 +40,12 @@ GEAR_NOMINAL_XY = np.array([-0.02, -0.16])  # tray centre, world frame
 PEG_NOMINAL_XY = np.array([0.04, 0.14])
 HOLE_RADIUS = 0.0075
 PEG_RADIUS = 0.0060
-PEG_HALF_LEN = 0.022  # capsule cylinder half-length; the tip adds PEG_RADIUS
+PEG_HALF_LEN = 0.009  # half-height of the peg's cylindrical shank
+CHAMFER = (0.0045, 0.003)  # top radius and height of the frustum chamfer on the peg tip
+PLATE_HALF_Z = 0.006
+PEG_TOP_ABOVE_PLATE = 2 * PEG_HALF_LEN + CHAMFER[1]
+SEATED_TOL = 0.014  # the gear base within this of the plate (and centred) counts as seated
+SEATED_LATERAL = 0.0025
 PLATE_HALF = np.array([0.04, 0.04, 0.006])
 GEAR_DISC = (HOLE_RADIUS, 0.030, 0.004)  # inner radius, outer radius, half-thickness
 GEAR_HUB = (HOLE_RADIUS, 0.018, 0.010)
@@ -66,7 +71,7 @@ class GearAssemblyConfig:
     cameras: tuple[str, ...] = CAMERAS
     control_hz: float = 20.0
     max_steps: int = 400
-    gear_spread: tuple[float, float] = (0.015, 0.010)
+    gear_spread: tuple[float, float] = (0.020, 0.010)
     peg_spread: tuple[float, float] = (0.03, 0.03)
     q0_noise: float = 0.03
     render: bool = True
@@ -125,7 +130,7 @@ def scene_xml() -> str:
 
     # Position servos + gravity compensation stand in for robosuite's JOINT_POSITION controller (and run in C).
     act = root.find("actuator")
-    kp = [600, 600, 500, 500, 250, 150, 80]
+    kp = [1500, 1500, 1200, 1200, 600, 400, 200]
     for i, m in enumerate([m for m in act.findall("motor")]):
         j = m.get("joint")
         jrange = root.find(f".//joint[@name='{j}']").get("range")
@@ -160,15 +165,40 @@ def scene_xml() -> str:
     for mat in root.iter("material"):
         mat.set("reflectance", "0")
 
+    # Render the robot with its collision meshes (15k triangles instead of 135k): software GL is the bottleneck.
+    for b in root.iter("body"):
+        if not b.get("name", "").startswith(("robot0_", "gripper0_")):
+            continue
+        for g in b.findall("geom"):
+            if g.get("contype") == "0" and g.get("conaffinity") == "0":
+                g.set("group", "3")
+            else:
+                g.set("group", "0")
+                finger = "finger" in g.get("name", "")
+                g.set("rgba", "0.25 0.25 0.28 1" if finger else "0.85 0.85 0.87 1")
+                for attr in ("material",):
+                    g.attrib.pop(attr, None)
+    for g in root.iter("geom"):
+        if g.get("name") == "table_collision":
+            g.set("group", "4")
+
     world = root.find("worldbody")
     # The fixture: a plate with the peg, repositioned per episode through model.body_pos.
     fixture = ET.SubElement(world, "body", name="fixture", pos=f"{PEG_NOMINAL_XY[0]} {PEG_NOMINAL_XY[1]} {TABLE_Z}")
     ET.SubElement(fixture, "geom", name="plate", type="box", size=" ".join(map(str, PLATE_HALF)),
                   pos=f"0 0 {PLATE_HALF[2]}", rgba="0.25 0.25 0.3 1", group="2")
     zc = 2 * PLATE_HALF[2] + PEG_HALF_LEN
-    ET.SubElement(fixture, "geom", name="peg", type="capsule", size=f"{PEG_RADIUS} {PEG_HALF_LEN}",
+    ET.SubElement(fixture, "geom", name="peg", type="cylinder", size=f"{PEG_RADIUS} {PEG_HALF_LEN}",
                   pos=f"0 0 {zc}", rgba="0.9 0.8 0.1 1", friction="0.3 0.005 0.0001", group="2")
-    ET.SubElement(fixture, "site", name="peg_top", pos=f"0 0 {zc + PEG_HALF_LEN + PEG_RADIUS}", size="0.002")
+    # A frustum chamfer (convex mesh) on the tip: the only lead-in the insertion gets.
+    ring = [(r * np.cos(a), r * np.sin(a), z) for r, z in ((PEG_RADIUS, 0.0), (CHAMFER[0], CHAMFER[1]))
+            for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)]
+    asset = root.find("asset")
+    ET.SubElement(asset, "mesh", name="peg_chamfer", vertex=" ".join(f"{v:.5f}" for p in ring for v in p))
+    ET.SubElement(fixture, "geom", name="peg_tip", type="mesh", mesh="peg_chamfer",
+                  pos=f"0 0 {zc + PEG_HALF_LEN}", rgba="0.9 0.8 0.1 1", friction="0.3 0.005 0.0001", group="2")
+    ET.SubElement(fixture, "site", name="peg_top", pos=f"0 0 {2 * PLATE_HALF[2] + PEG_TOP_ABOVE_PLATE}",
+                  size="0.002")
     # The gear: disc with teeth-coloured rim and a hub on top, both hollow.
     gear = ET.SubElement(world, "body", name="gear", pos=f"{GEAR_NOMINAL_XY[0]} {GEAR_NOMINAL_XY[1]} {TABLE_Z}")
     ET.SubElement(gear, "freejoint", name="gear_free")
@@ -179,7 +209,7 @@ def scene_xml() -> str:
           "0.9 0.3 0.2 1", n=16)
     ET.SubElement(gear, "site", name="gear_centre", pos="0 0 0", size="0.002")
 
-    ET.SubElement(world, "camera", name="head", pos="0.45 0.0 1.25", xyaxes=_look_at([0.45, 0.0, 1.25], [-0.02, 0.0, 0.82]),
+    ET.SubElement(world, "camera", name="head", pos="0.36 0.0 1.12", xyaxes=_look_at([0.36, 0.0, 1.12], [-0.04, 0.0, 0.80]),
                   fovy="60")
     hand = root.find(".//body[@name='robot0_right_hand']")
     # The wrist camera looks past the fingers at the gear and peg from the side (the pad axis is horizontal
@@ -236,10 +266,10 @@ class GearAssemblyEnv(gym.Env):
             g for g in range(m.ngeom)
             if m.body(m.geom_bodyid[g]).name.startswith(("robot0_", "gripper0_")) and m.geom_contype[g] + m.geom_conaffinity[g] > 0
         }
-        self.static_geoms = {m.geom("table_collision").id, m.geom("plate").id, m.geom("peg").id}
+        self.static_geoms = {m.geom(n).id for n in ("table_collision", "plate", "peg", "peg_tip")}
         self._renderer: mujoco.Renderer | None = None
         self._scene_opt = mujoco.MjvOption()
-        self._scene_opt.geomgroup[0] = 0  # collision meshes hidden, visual geoms shown
+        self._scene_opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # robot drawn from its collision meshes (group 0)
         self._scene_opt.sitegroup[:] = 0
         n = cfg.image_size
         spaces: dict[str, gym.Space] = {
@@ -298,7 +328,7 @@ class GearAssemblyEnv(gym.Env):
         """The gear sits on the peg: hole around the peg axis and the gear low on it."""
         g = self.gear_pos()
         lateral = np.linalg.norm(g[:2] - self.peg_xy())
-        return bool(lateral < HOLE_RADIUS and g[2] < TABLE_Z + 2 * PLATE_HALF[2] + 0.022)
+        return bool(lateral < SEATED_LATERAL and g[2] < TABLE_Z + 2 * PLATE_HALF[2] + SEATED_TOL)
 
     def gear_near_peg(self, radius: float = 0.05, height: float = 0.12) -> bool:
         g = self.gear_pos()

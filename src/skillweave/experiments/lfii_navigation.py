@@ -78,7 +78,7 @@ class Config:
     salience_seeds: int = 3
     n_candidates: int = 100_000
     qa_samples: int = 20
-    grid_step: float = 0.05
+    grid_step: float = 0.1
     rollout_horizon: int = 250
 
 
@@ -117,6 +117,8 @@ class GridPolicy:
 
     def __init__(self, policy: GPPolicy, task: NavigationTask, phase_scale: float, step: float):
         (xl, xh), (yl, yh) = task.bounds
+        # π is ~0 beyond |y| = 2.5 (no data; RBF mean reverts), so the grid stops a little past it.
+        yl, yh = max(yl, -3.0), min(yh, 3.0)
         self.xs = np.arange(xl, xh + step, step)
         self.ys = np.arange(yl, yh + step, step)
         self.step, self.x0, self.y0 = step, xl, yl
@@ -158,24 +160,32 @@ class NavAvoidanceSimulator:
         theta = rng.uniform(-np.pi, np.pi, size=n)
         target = icfg.magnitude * np.column_stack([np.cos(theta), np.sin(theta)])
         offset = np.zeros((n, 2))
-        c = centers[None].astype(np.float32)
-        min_d2 = ((pos[:, None].astype(np.float32) - c) ** 2).sum(-1)
+        c_sq = (centers**2).sum(1)[None]
+        min_d2 = np.full((n, centers.shape[0]), np.inf)
+        idx = np.arange(n)  # rollouts still running (finished ones are dropped from the arrays)
         for t in range(self.horizon):
+            d2 = (pos**2).sum(1)[:, None] - 2.0 * pos @ centers.T + c_sq
+            min_d2[idx] = np.minimum(min_d2[idx], d2)
             live = phase < task.n_targets
-            if not live.any():
-                break
+            if not live.all():
+                idx, pos, phase, t_push, target, offset = (
+                    v[live] for v in (idx, pos, phase, t_push, target, offset)
+                )
+                if idx.size == 0:
+                    break
             a = self.grid(pos, phase)
             pushing = (t >= t_push) & (t < t_push + icfg.window)
             if pushing.any():
-                ap = limit_norm(attractor_step(a[pushing], target[pushing], offset[pushing], icfg.gain),
-                                icfg.max_action_norm)
+                ap = limit_norm(
+                    attractor_step(a[pushing], target[pushing], offset[pushing], icfg.gain), icfg.max_action_norm
+                )
                 a[pushing] = ap
                 offset[pushing] += ap
-            a[~live] = 0.0
             pos = task.clip(pos + a)
             phase = task.advance(pos, phase)
-            np.minimum(min_d2, ((pos[:, None].astype(np.float32) - c) ** 2).sum(-1), out=min_d2)
-        return np.sqrt(min_d2, dtype=np.float64), phase >= task.n_targets
+        success = np.ones(n, dtype=bool)
+        success[idx] = phase >= task.n_targets
+        return np.sqrt(np.maximum(min_d2, 0.0)), success
 
 
 def _region_kept(centers: np.ndarray, radii: np.ndarray, keep: np.ndarray, task: NavigationTask) -> list[bool]:

@@ -1,8 +1,11 @@
 """Which nodes are salient (§5.3.2, §5.4): counterfactual avoidance (option 1) or asking an expert (option 2).
 
 Option 1: for each node, search many sampled interventions (where along the rollout, which direction)
-for the rollout that stays farthest from the node's centre; if that rollout avoids the node (never
-inside its ball) and still solves the task, the node was not needed — not salient. The rollouts come from
+for the *successful* rollout that stays farthest from the node's centre; if it avoids the node (never
+inside its ball), the node was not needed — not salient. Only successful rollouts compete: a rollout that
+stalls or wanders off avoids every node trivially, so "farthest overall" would always pick a failure and
+call every node salient. (The thesis ranks candidates with the task model and then checks success in the
+world; here model and world coincide, so ranking among predicted successes is the same check.) The rollouts come from
 an :class:`AvoidanceSimulator` (the task's model; here the known 2-D dynamics), so this module does not
 depend on the state space.
 
@@ -96,8 +99,9 @@ class AvoidanceSimulator(Protocol):
 class AvoidanceResult:
     """Args:
     salient: shape (n_nodes,).
-    clearance: best rollout's closest approach minus the node radius (> 0: avoided), shape (n_nodes,).
-    success: whether that rollout solved the task, shape (n_nodes,).
+    clearance: best successful rollout's closest approach minus the node radius (> 0: avoided; −inf when
+        no rollout succeeded), shape (n_nodes,).
+    success: whether any rollout succeeded, shape (n_nodes,).
     n_candidates: interventions searched.
     """
 
@@ -115,8 +119,8 @@ def salience_by_avoidance(
     rng: np.random.Generator,
     chunk: int = 20_000,
 ) -> AvoidanceResult:
-    """Option 1: per node, the sampled intervention whose rollout stays farthest from the node's centre;
-    the node is not salient iff that rollout avoids the node and succeeds."""
+    """Option 1: per node, the successful sampled rollout that stays farthest from the node's centre; the
+    node is not salient iff it avoids the node (no successful rollout: salient)."""
     if n_candidates < 1:
         raise InvalidInputError(f"n_candidates must be >= 1, got {n_candidates}")
     m = centers.shape[0]
@@ -126,11 +130,12 @@ def salience_by_avoidance(
     while done < n_candidates:
         n = min(chunk, n_candidates - done)
         min_dist, success = simulator.rollout(n, centers, rng)
-        idx = np.argmax(min_dist, axis=0)
-        val = min_dist[idx, np.arange(m)]
-        better = val > best
-        best[better] = val[better]
-        best_success[better] = success[idx[better]]
+        if success.any():
+            ok = min_dist[success]
+            val = ok.max(axis=0)
+            better = val > best
+            best[better] = val[better]
+            best_success |= better
         done += n
     clearance = best - radii
     salient = ~((clearance > 0) & best_success)

@@ -14,13 +14,16 @@ images + joints for the CNN skills).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: it fixes the GL backend then
+import mujoco  # noqa: E402
 
 from skillweave.core.episode import STATE
 from skillweave.core.interfaces import Dynamics
@@ -29,9 +32,10 @@ from skillweave.core.validation import InvalidInputError
 from skillweave.envs.gear_assembly import (
     GEAR_DISC,
     GEAR_NOMINAL_XY,
-    PEG_HALF_LEN,
-    PEG_RADIUS,
+    PEG_TOP_ABOVE_PLATE,
     PLATE_HALF,
+    SEATED_LATERAL,
+    SEATED_TOL,
     TABLE_Z,
     scene_xml,
 )
@@ -48,7 +52,6 @@ from skillweave.skills.dmp import DMPModel
 # Gripper pointing down, fingers closing along world y (the hub is funnelled along y, kept along x).
 R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 GRASP_DZ = 0.021  # grip site above the gear's base when the pads hold the hub
-PEG_TOP_ABOVE_PLATE = 2 * PEG_HALF_LEN + PEG_RADIUS
 SUBTASKS = ("pick", "move", "insert")
 
 
@@ -103,7 +106,7 @@ def seated(obs: dict[str, np.ndarray]) -> bool:
     """The gear is low on the peg (the environment's success test, from the pose estimates)."""
     g, p = np.asarray(obs["gear_pose"][:3]), np.asarray(obs["peg_pose"][:3])
     plate_top = p[2] - PEG_TOP_ABOVE_PLATE
-    return bool(np.linalg.norm(g[:2] - p[:2]) < 0.0075 and g[2] < plate_top + 0.022)
+    return bool(np.linalg.norm(g[:2] - p[:2]) < SEATED_LATERAL and g[2] < plate_top + SEATED_TOL)
 
 
 class GearKinematics:
@@ -127,7 +130,7 @@ class GearKinematics:
         robot = [g for g in range(m.ngeom)
                  if m.body(m.geom_bodyid[g]).name.startswith(("robot0_", "gripper0_"))
                  and m.geom_contype[g] + m.geom_conaffinity[g] > 0]
-        static = [m.geom("table_collision").id, m.geom("plate").id, m.geom("peg").id]
+        static = [m.geom(n).id for n in ("table_collision", "plate", "peg", "peg_tip")]
         self.checker = CollisionChecker(m, self.arm_qpos, robot, static, gear_geoms, self.gear_body,
                                         tolerance=2e-3)
         self.planner = JointSpacePlanner(self.checker, self.q_low, self.q_high, planner)
@@ -181,7 +184,7 @@ def pre_insert_pos(obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> np.ndarr
 def insert_pos(obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> np.ndarray:
     """Grip site with the gear seated on the plate, assuming a centred grasp."""
     p = np.asarray(obs["peg_pose"][:3], dtype=np.float64)
-    return np.array([p[0], p[1], p[2] - PEG_TOP_ABOVE_PLATE + GRASP_DZ + 0.003])
+    return np.array([p[0], p[1], p[2] - PEG_TOP_ABOVE_PLATE + GRASP_DZ + 0.002])
 
 
 Segment = tuple[np.ndarray, float]  # (waypoints (K, 7), gripper command)
@@ -238,7 +241,7 @@ def subtask_success(task: str, obs: dict[str, np.ndarray], cfg: GearSkillConfig 
     if task == "pick":
         return holding(obs, cfg) and obs["gear_pose"][2] > TABLE_Z + 0.05
     if task == "move":
-        return holding(obs, cfg) and gear_near_peg(obs, radius=0.02)
+        return holding(obs, cfg) and gear_near_peg(obs, radius=0.03)
     if task == "insert":
         return seated(obs)
     raise InvalidInputError(f"unknown sub-task {task!r}")

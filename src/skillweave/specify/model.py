@@ -39,13 +39,14 @@ class SpecificationConfig:
     image_size: int = 100
     latent_dim: int = 15
     channels: tuple[int, int, int] = (16, 8, 4)
-    hidden: int = 64
+    hidden: int = 128
     alpha: float = 5.0  # × mean squared pixel error
     beta: float = 1e-3  # × KL per scene (nats)
     lr: float = 3e-3
-    weight_decay: float = 1e-4
-    steps: int = 500
-    scene_batch: int = 32
+    weight_decay: float = 1e-2
+    steps: int = 600
+    scene_batch: int = 16
+    recon_batch: int = 6  # images of each scene batch that are decoded (an unbiased, cheaper Eq. 11 term)
     augment: bool = True  # start↔goal-preserving mirror symmetries of the table (needs symmetric start/goal)
     endpoint_tol: float = 0.02
     seed: int = 0
@@ -235,20 +236,21 @@ class SpecificationModel:
             local[batch] = torch.arange(len(batch))
             rows = torch.cat([order[offsets[b]: offsets[b] + counts[b]] for b in batch.tolist()])
             mu, logvar = self.net.encode(imgs[batch])
-            if cfg.beta > 0:
-                z_img = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
-            else:
-                z_img = mu
             loss = torch.zeros(())
             rec = kl = torch.zeros(())
             if cfg.alpha > 0:
-                rec = ((self.net.decode(z_img) - imgs[batch]) ** 2).mean()
+                r = slice(0, cfg.recon_batch)
+                z_rec = mu[r]
+                if cfg.beta > 0:
+                    z_rec = z_rec + torch.randn(z_rec.shape, generator=gen) * (0.5 * logvar[r]).exp()
+                rec = ((self.net.decode(z_rec) - imgs[batch[r]]) ** 2).mean()
                 loss = loss + cfg.alpha * rec
             if cfg.beta > 0:
                 kl = (-0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(-1)).mean()
                 loss = loss + cfg.beta * kl
             if len(rows):
-                logits = self.net.logit(z_img[local[scene[rows]]], zn[rows], s[rows])
+                # C sees the posterior mean: the sampled z_I drowned the validity signal in our tests
+                logits = self.net.logit(mu[local[scene[rows]]], zn[rows], s[rows])
                 w = torch.where(v[rows] > 0.5, pos_w, torch.ones(()))
                 bce = nn.functional.binary_cross_entropy_with_logits(logits, v[rows], weight=w)
                 loss = loss + bce

@@ -1,0 +1,627 @@
+"""§3.5.2 gear assembly: Tables 1-2, Fig 20 — MP, DMP and CNN skills on a MuJoCo Panda, composed by Eq. 10.
+
+Pipeline (models are cached under ``out_dir/models`` keyed by a hash of the settings that shape them):
+1. 50 scripted teleoperation-like full-task demonstrations (tray pick-up with its physical grasp offsets,
+   straight move, visually corrected insert) + 5 more for the Goal Score Estimator.
+2. VAEs on the head and wrist images; the planning state is [z_head, z_wrist].
+3. CNN pick/move/insert policies (BC + VAE loss, MDN over Δ joint targets) from the 50 demonstrations;
+   Table 1's deeper heads for the insert.
+4. DMPs per sub-task from MP (OMPL RRT-Connect) trajectories.
+5. Per-skill latent dynamics from each skill's own rollouts (nearest-neighbour transition model).
+6. GSE (MDN) on the planning states of the 5 demonstrations; per-camera GSEs for Fig 20.
+7. Evaluation: Table 2 (per sub-task and full task per method, composed), Table 1, Fig 20, frame strip.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # rendering is headless; must precede any mujoco import
+
+from skillweave.core.episode import STATE, Episode, image_key
+from skillweave.core.results import write_results
+from skillweave.sweep import SweepBackend, run_cells
+
+NAME = "gear-assembly"
+METHODS = ("MP", "DMP", "CNN")
+TASKS = ("pick", "move", "insert")
+HEAD, WRIST = image_key("head"), image_key("wrist")
+DELTA = "action.delta"
+
+
+@dataclass
+class Config:
+    """Settings of the reproduction (``--quick`` only lowers the evaluation trials).
+
+    Args:
+        trials: evaluation trials per Table 2/Table 1 cell (seeds 0..trials-1).
+        n_demos / n_gse_demos: scripted CNN demonstrations / GSE demonstrations.
+        n_dmp_refs: MP trajectories per sub-task the DMPs imitate.
+        n_dyn_rollouts: rollouts per skill for its latent dynamics.
+        heads: encoder heads of the CNN insert for Table 1 (the first is used in Table 2).
+        image_size: camera resolution.
+        cnn_epochs / vae_epochs / gse_epochs: training epochs.
+        horizon / n_samples: composer lookahead n and samples S.
+    """
+
+    trials: int = 10
+    n_demos: int = 50
+    n_gse_demos: int = 5
+    n_dmp_refs: int = 5
+    n_dyn_rollouts: int = 6
+    heads: tuple[str, ...] = ("small", "resnet18", "resnet50")
+    image_size: int = 64
+    cnn_epochs: int = 25
+    head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 6, "resnet50": 4})
+    vae_epochs: int = 20
+    vae_frame_stride: int = 2
+    gse_epochs: int = 150
+    latent_dim: int = 8
+    horizon: int = 10
+    n_samples: int = 8
+    max_activations: int = 12
+    demo_seed0: int = 1000
+    gse_seed0: int = 1100
+    dyn_seed0: int = 2000
+    dmp_seed0: int = 3000
+    torch_threads: int = 1
+
+    def model_key(self) -> str:
+        """Hash of the settings that shape trained models (not the trial count)."""
+        d = dataclasses.asdict(self)
+        d.pop("trials")
+        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def make_config(quick: bool, seeds: int | None) -> Config:
+    cfg = Config(trials=4 if quick else 10)
+    if seeds is not None:
+        cfg.trials = int(seeds)
+    return cfg
+
+
+# -- worker-side construction --------------------------------------------------------------------------
+_CACHE: dict[str, Any] = {}
+
+
+def _setup_threads(n: int) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", str(n))
+    import torch
+
+    torch.set_num_threads(n)
+
+
+def _env(cfg: Config):
+    from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
+
+    key = f"env{cfg.image_size}"
+    if key not in _CACHE:
+        _CACHE[key] = GearAssemblyEnv(GearAssemblyConfig(image_size=cfg.image_size, max_steps=1000))
+    return _CACHE[key]
+
+
+def _kin():
+    from skillweave.skills.gear import GearKinematics, GearSkillConfig
+
+    if "kin" not in _CACHE:
+        _CACHE["kin"] = (GearKinematics(GearSkillConfig().planner), GearSkillConfig())
+    return _CACHE["kin"]
+
+
+def _record(frames: list[dict[str, Any]], obs: dict[str, np.ndarray], action: np.ndarray, phase: str) -> None:
+    q = np.asarray(obs[STATE][:7], np.float64)
+    frames.append({HEAD: obs[HEAD], WRIST: obs[WRIST], STATE: obs[STATE].astype(np.float32),
+                   DELTA: np.concatenate([action[:7] - q, action[7:]]).astype(np.float32), "phase": phase})
+
+
+def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
+    """One scripted teleoperation-like full-task demonstration with images."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.skills.gear import expert_insert_action, plan_subtask, seated, segments_to_actions
+    from skillweave.skills.motion_planning import PlanningFailure
+
+    env = _env(cfg)
+    kin, scfg = _kin()
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    frames: list[dict[str, Any]] = []
+    ok = True
+    try:
+        for task in ("pick", "move"):
+            acts = segments_to_actions(plan_subtask(kin, task, obs, scfg, use_planner=False))
+            acts[:, :7] += rng.normal(0, 0.002, (len(acts), 7))  # the teleoperator's jitter
+            for a in acts:
+                _record(frames, obs, a, task)
+                obs, *_ = env.step(a)
+        for _ in range(45):
+            if seated(obs):
+                break
+            a = expert_insert_action(kin, obs, scfg, rng)
+            _record(frames, obs, a, "insert")
+            obs, *_ = env.step(a)
+    except PlanningFailure:
+        ok = False
+    # the last frame: the final state, holding still
+    _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "insert")
+    out = {k: np.stack([f[k] for f in frames]) for k in (HEAD, WRIST, STATE, DELTA)}
+    out["phase"] = np.array([f["phase"] for f in frames])
+    out["success"] = bool(ok and env.inserted())
+    out["seed"] = seed
+    return out
+
+
+def _mp_reference_cell(seed: int, cfg: Config) -> dict[str, Any]:
+    """MP trajectories of the three sub-tasks on one seed (for DMP imitation)."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.compose.composer import run_activation
+    from skillweave.skills.gear import MPSkill, mp_reference
+
+    env = _env(cfg)
+    kin, scfg = _kin()
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out: dict[str, Any] = {}
+    for task in TASKS:
+        try:
+            out[task] = mp_reference(kin, task, obs, scfg)
+        except Exception:  # noqa: BLE001 - a failed reference is skipped
+            return out
+        sk = MPSkill(f"mp_{task}", task, kin, scfg)
+        obs, *_ = run_activation(sk, env, obs, rng, 300)
+    return out
+
+
+class GearStateEncoder:
+    """Planning state [z_head, z_wrist] (2·latent_dim,) from the two VAEs."""
+
+    def __init__(self, vae_head, vae_wrist) -> None:
+        self.vae_head, self.vae_wrist = vae_head, vae_wrist
+
+    def encode(self, observation: Any) -> np.ndarray:
+        return np.concatenate([self.vae_head.encode(observation[HEAD][None])[0],
+                               self.vae_wrist.encode(observation[WRIST][None])[0]]).astype(np.float64)
+
+    def encode_frames(self, head: np.ndarray, wrist: np.ndarray) -> np.ndarray:
+        return np.concatenate([self.vae_head.encode(head), self.vae_wrist.encode(wrist)], 1)
+
+
+class RolloutDynamics:
+    """D_ω learned from the skill's own rollouts: a nearest-neighbour model of phase-subsampled transitions.
+
+    Each recorded activation (planning states, (T, d)) is resampled at n+1 evenly spaced phases; a step
+    from state s draws one of the k nearest recorded states and applies its recorded transition.
+    """
+
+    def __init__(self, sources: np.ndarray, deltas: np.ndarray, k: int = 3) -> None:
+        self.sources, self.deltas, self.k = np.asarray(sources), np.asarray(deltas), k
+        self.scale = self.sources.std(0) + 1e-6
+
+    @classmethod
+    def from_rollouts(cls, rollouts: list[np.ndarray], n_steps: int, k: int = 3) -> RolloutDynamics:
+        src, dst = [], []
+        for r in rollouts:
+            idx = np.linspace(0, len(r) - 1, n_steps + 1).round().astype(int)
+            src.append(r[idx[:-1]])
+            dst.append(r[idx[1:]] - r[idx[:-1]])
+        return cls(np.concatenate(src), np.concatenate(dst), k)
+
+    def sample(self, states: np.ndarray, n_steps: int, n_samples: int, rng: np.random.Generator) -> np.ndarray:
+        b, d = states.shape
+        out = np.empty((b, n_samples, n_steps, d))
+        s = np.repeat(states[:, None, :], n_samples, 1).reshape(-1, d)
+        for t in range(n_steps):
+            dist = (((s[:, None, :] - self.sources[None]) / self.scale) ** 2).sum(-1)
+            nn = np.argsort(dist, 1)[:, : self.k]
+            pick = nn[np.arange(len(s)), rng.integers(0, nn.shape[1], len(s))]
+            s = s + self.deltas[pick]
+            out[:, :, t] = s.reshape(b, n_samples, d)
+        return out
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"sources": self.sources, "deltas": self.deltas}
+
+
+def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str, Any]:
+    key = f"models:{models}:{heads}"
+    if key in _CACHE:
+        return _CACHE[key]
+    from safetensors.numpy import load_file
+
+    from skillweave.dynamics.vae import VAE
+    from skillweave.scoring.gse import GoalScoreEstimator
+    from skillweave.skills.dmp import DMPModel
+    from skillweave.skills.neural import NeuralPolicy
+
+    m: dict[str, Any] = {
+        "encoder": GearStateEncoder(VAE.load(models / "vae_head"), VAE.load(models / "vae_wrist")),
+        "cnn": {t: NeuralPolicy.load(models / f"cnn_{t}_small") for t in TASKS},
+        "cnn_heads": {h: NeuralPolicy.load(models / f"cnn_insert_{h}") for h in heads if (models / f"cnn_insert_{h}").exists()},
+        "dmp": {t: DMPModel.load(models / f"dmp_{t}") for t in TASKS},
+        "grip": {t: np.load(models / f"dmp_{t}_grip.npy") for t in TASKS},
+    }
+    if (models / "gse").exists():
+        m["gse"] = GoalScoreEstimator.load(models / "gse")
+    dyn = models / "dynamics.safetensors"
+    if dyn.exists():
+        arr = load_file(str(dyn))
+        names = {k.rsplit(".", 1)[0] for k in arr}
+        m["dynamics"] = {n: RolloutDynamics(arr[f"{n}.sources"], arr[f"{n}.deltas"]) for n in names}
+    _CACHE[key] = m
+    return m
+
+
+def _library(models: Path, cfg: Config, insert_head: str = "small", with_dynamics: bool = True) -> dict[str, Any]:
+    """All nine skills (MP/DMP/CNN × pick/move/insert), shielded, keyed by name."""
+    from skillweave.compose.shield import SafetyShield, ShieldConfig
+    from skillweave.skills.gear import (
+        DMPGearSkill,
+        MPSkill,
+        cnn_initiation,
+        cnn_termination,
+        delta_to_env,
+    )
+    from skillweave.skills.neural import NeuralSkill
+
+    env = _env(cfg)
+    kin, scfg = _kin()
+    m = _load_models(models, cfg, cfg.heads)
+    dyn = m.get("dynamics", {}) if with_dynamics else {}
+    shield = ShieldConfig(tuple(env.joint_low), tuple(env.joint_high),
+                          (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61), dt=1.0 / env.config.control_hz)
+    lib: dict[str, Any] = {}
+    caps = {"pick": 150, "move": 90, "insert": 50}
+    for t in TASKS:
+        lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
+        lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, m["dmp"][t], m["grip"][t], dynamics=dyn.get(f"DMP_{t}"))
+        pol = m["cnn_heads"].get(insert_head, m["cnn"][t]) if t == "insert" else m["cnn"][t]
+        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=-0.1, action_high=0.1, to_env=delta_to_env,
+                                      can_start=cnn_initiation(t, scfg), termination=cnn_termination(t, scfg),
+                                      max_steps=caps[t], dynamics=dyn.get(f"CNN_{t}"))
+        # the CNN's gripper output is in [-1, 1]; widen its bound
+        lib[f"CNN_{t}"].high[7], lib[f"CNN_{t}"].low[7] = 1.0, -1.0
+        lib[f"CNN_{t}"].action_space.high[7], lib[f"CNN_{t}"].action_space.low[7] = 1.0, -1.0
+    return {n: SafetyShield(s, shield, lambda o: np.asarray(o[STATE][:7], np.float64)) for n, s in lib.items()}
+
+
+def _start(env, seed: int, task: str, lib: dict[str, Any]) -> tuple[dict[str, np.ndarray], bool]:
+    """Start state of a sub-task trial: reset, then MP pick (and MP move) for later sub-tasks."""
+    from skillweave.compose.composer import run_activation
+
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for prev in TASKS[: TASKS.index(task)]:
+        sk = lib[f"MP_{prev}"]
+        if not sk.can_start(obs):
+            return obs, False
+        obs, *_ = run_activation(sk, env, obs, rng, 300)
+    return obs, True
+
+
+def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: Config,
+                insert_head: str = "small", record: bool = False) -> dict[str, Any]:
+    """One evaluation trial. kind: 'subtask' | 'full' | 'composed' | 'rollout' (dynamics data)."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.compose.composer import run_activation
+    from skillweave.skills.gear import subtask_success
+
+    env = _env(cfg)
+    lib = _library(Path(models), cfg, insert_head, with_dynamics=kind == "composed")
+    rng = np.random.default_rng(10_000 + seed)
+    t0 = time.perf_counter()
+    out: dict[str, Any] = {"kind": kind, "method": method, "task": task, "seed": seed, "insert_head": insert_head}
+    frames: list[tuple[np.ndarray, np.ndarray]] = []
+    if kind in ("subtask", "rollout"):
+        obs, ok = _start(env, seed, task, lib)
+        sk = lib[f"{method}_{task}"]
+        if not ok or not sk.can_start(obs):
+            out.update(success=False, status="not applicable", steps=0)
+        else:
+            traj = [(obs[HEAD], obs[WRIST])]
+
+            class _Rec:
+                def __init__(self, e):
+                    self.e = e
+
+                def step(self, a):
+                    r = self.e.step(a)
+                    traj.append((r[0][HEAD], r[0][WRIST]))
+                    return r
+
+            obs, *_ = run_activation(sk, _Rec(env) if kind == "rollout" else env, obs, rng, 200)
+            res = sk.result()
+            out.update(success=subtask_success(task, obs), status=res.status.value, steps=res.steps,
+                       message=res.message)
+            if kind == "rollout":
+                out["frames_head"] = np.stack([h for h, _ in traj])
+                out["frames_wrist"] = np.stack([w for _, w in traj])
+        out["grasp_offset_mm"] = (env.grasp_offset() * 1000).tolist()
+    elif kind == "full":
+        obs, _ = env.reset(seed=seed)
+        seq, status = [], []
+        for t in TASKS:
+            sk = lib[f"{method}_{t}"]
+            if not sk.can_start(obs):
+                status.append(f"{t}: not applicable")
+                break
+            obs, _, term, _, _ = run_activation(sk, env, obs, rng, 200)
+            seq.append(sk.name)
+            status.append(sk.result().status.value)
+        out.update(success=bool(env.inserted()), sequence=seq, status=status)
+    elif kind == "composed":
+        from skillweave.compose import Composer, ComposerConfig
+
+        m = _load_models(Path(models), cfg, cfg.heads)
+        composer = Composer(list(lib.values()), m["gse"], m["encoder"],
+                            ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples,
+                                           max_activations=cfg.max_activations, max_steps_per_activation=200,
+                                           no_applicable="stop"))
+        wrapped = _FrameRecorder(env, frames) if record else env
+        trace = composer.run(wrapped, seed=seed)
+        out.update(success=bool(trace.success), sequence=[d.chosen for d in trace.decisions if d.chosen],
+                   faults=trace.faults, stop_reason=trace.stop_reason,
+                   scores=[d.scores for d in trace.decisions])
+        if record:
+            out["frames_head"] = np.stack([h for h, _ in frames])
+            out["frames_wrist"] = np.stack([w for _, w in frames])
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+class _FrameRecorder:
+    """Gymnasium-style pass-through that keeps the camera frames of every step."""
+
+    def __init__(self, env, frames: list) -> None:
+        self.env, self.frames = env, frames
+        self.unwrapped = env
+
+    def reset(self, **kw):
+        obs, info = self.env.reset(**kw)
+        self.frames.append((obs[HEAD], obs[WRIST]))
+        return obs, info
+
+    def step(self, a):
+        r = self.env.step(a)
+        self.frames.append((r[0][HEAD], r[0][WRIST]))
+        return r
+
+
+# -- training -------------------------------------------------------------------------------------------
+def _episodes(demos: list[dict[str, Any]], phase: str | None) -> list[Episode]:
+    eps = []
+    for d in demos:
+        sel = np.ones(len(d[STATE]), bool) if phase is None else d["phase"] == phase
+        if sel.sum() < 2:
+            continue
+        eps.append(Episode({k: d[k][sel] for k in (HEAD, WRIST, STATE, DELTA)}, {"seed": d["seed"]}))
+    return eps
+
+
+def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]) -> None:
+    import torch
+
+    from skillweave.dynamics.vae import VAE, VAEConfig
+    from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
+    from skillweave.skills.dmp import DMPConfig, DMPModel
+    from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig
+
+    torch.set_num_threads(cfg.torch_threads)
+    models.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    demo_file = models / "demos.npz"
+    if demo_file.exists():
+        z = np.load(demo_file, allow_pickle=False)
+        n = int(z["n"])
+        demos = [{k: z[f"{i}/{k}"] for k in (HEAD, WRIST, STATE, DELTA, "phase", "success", "seed")} for i in range(n)]
+    else:
+        seeds = [cfg.demo_seed0 + i for i in range(cfg.n_demos)] + [cfg.gse_seed0 + i for i in range(cfg.n_gse_demos)]
+        demos = run_cells(_demo_cell, [{"seed": s, "cfg": cfg} for s in seeds], backend, desc="demonstrations")
+        np.savez(demo_file, n=len(demos), **{f"{i}/{k}": np.asarray(v) for i, d in enumerate(demos) for k, v in d.items()})
+    bc, gse_demos = demos[: cfg.n_demos], demos[cfg.n_demos :]
+    log["demos"] = {"n": len(bc), "success": float(np.mean([bool(d["success"]) for d in bc])),
+                    "gse_success": float(np.mean([bool(d["success"]) for d in gse_demos])),
+                    "frames": int(sum(len(d[STATE]) for d in bc))}
+    log["durations"]["demonstrations_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    for cam, key in (("head", HEAD), ("wrist", WRIST)):
+        d = models / f"vae_{cam}"
+        if not d.exists():
+            imgs = np.concatenate([x[key] for x in demos])[:: cfg.vae_frame_stride]
+            vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5))
+            vae.fit(imgs, progress=backend.progress)
+            vae.save(d)
+    log["durations"]["vae_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    jobs = [(t, "small") for t in TASKS] + [("insert", h) for h in cfg.heads if h != "small"]
+    for task, head in jobs:
+        d = models / f"cnn_{task}_{head}"
+        if d.exists():
+            continue
+        eps = _episodes(bc, task)
+        epochs = cfg.cnn_epochs if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs)
+        pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
+                                              state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
+                                              latent_dim=16, vae_weight=0.5))
+        pol.fit(eps, progress=backend.progress)
+        pol.save(d)
+    log["durations"]["cnn_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    if not all((models / f"dmp_{t}").exists() for t in TASKS):
+        refs = run_cells(_mp_reference_cell, [{"seed": cfg.dmp_seed0 + i, "cfg": cfg} for i in range(cfg.n_dmp_refs)],
+                         backend, desc="MP references for DMPs")
+        for t in TASKS:
+            trajs = [r[t][0] for r in refs if t in r]
+            grips = [r[t][1] for r in refs if t in r]
+            T = int(np.median([len(x) for x in trajs]))
+            dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=25))
+            dmp.fit(trajs)
+            dmp.save(models / f"dmp_{t}")
+            sched = np.mean([np.interp(np.linspace(0, 1, 50), np.linspace(0, 1, len(g)), g) for g in grips], 0)
+            np.save(models / f"dmp_{t}_grip.npy", sched)
+    log["durations"]["dmp_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    m = _load_models(models, cfg, cfg.heads)
+    enc: GearStateEncoder = m["encoder"]
+    dyn_file = models / "dynamics.safetensors"
+    if not dyn_file.exists():
+        from safetensors.numpy import save_file
+
+        cells = [{"kind": "rollout", "method": meth, "task": t, "seed": cfg.dyn_seed0 + i, "models": str(models),
+                  "cfg": cfg} for meth in METHODS for t in TASKS for i in range(cfg.n_dyn_rollouts)]
+        rolls = run_cells(_trial_cell, cells, backend, desc="skill rollouts for dynamics")
+        arrays: dict[str, np.ndarray] = {}
+        stats = {}
+        for meth in METHODS:
+            for t in TASKS:
+                rs = [r for r in rolls if r["method"] == meth and r["task"] == t and "frames_head" in r]
+                lat = [enc.encode_frames(r["frames_head"], r["frames_wrist"]) for r in rs]
+                stats[f"{meth}_{t}"] = {"rollouts": len(rs), "success": float(np.mean([r["success"] for r in rs])) if rs else 0.0}
+                if not lat:  # no usable rollout: predict no change (the skill is then never preferred)
+                    lat = [np.zeros((2, 2 * cfg.latent_dim))]
+                for k, v in RolloutDynamics.from_rollouts(lat, cfg.horizon).arrays().items():
+                    arrays[f"{meth}_{t}.{k}"] = v.astype(np.float64)
+        save_file(arrays, str(dyn_file))
+        (models / "dynamics_rollouts.json").write_text(json.dumps(stats, indent=2))
+        _CACHE.clear()
+    log["dynamics_rollouts"] = json.loads((models / "dynamics_rollouts.json").read_text())
+    log["durations"]["dynamics_s"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    m = _load_models(models, cfg, cfg.heads)
+    enc = m["encoder"]
+    gse_eps = [Episode({"latent": enc.encode_frames(d[HEAD], d[WRIST])}) for d in gse_demos]
+    for name, sl in (("gse", slice(None)), ("gse_head", slice(0, cfg.latent_dim)),
+                     ("gse_wrist", slice(cfg.latent_dim, None))):
+        d = models / name
+        if d.exists():
+            continue
+        eps = [Episode({"latent": e["latent"][:, sl]}) for e in gse_eps]
+        g = GoalScoreEstimator(GSEConfig(feature_keys=("latent",), epochs=cfg.gse_epochs, n_mixtures=24,
+                                         batch_size=120))
+        g.fit(eps, progress=backend.progress)
+        g.save(d)
+    _CACHE.clear()
+    log["durations"]["gse_s"] = time.perf_counter() - t0
+
+
+# -- the experiment ---------------------------------------------------------------------------------------
+def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
+    cfg = config
+    out_dir = Path(out_dir)
+    models = out_dir / "models" / cfg.model_key()
+    (models.parent).mkdir(parents=True, exist_ok=True)
+    (models.parent / f"{cfg.model_key()}.config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
+    log: dict[str, Any] = {"durations": {}}
+    t_all = time.perf_counter()
+    _train(cfg, models, backend, log)
+
+    t0 = time.perf_counter()
+    seeds = list(range(cfg.trials))
+    cells = []
+    for meth in METHODS:
+        for t in TASKS:
+            cells += [{"kind": "subtask", "method": meth, "task": t, "seed": s} for s in seeds]
+        cells += [{"kind": "full", "method": meth, "task": "full", "seed": s} for s in seeds]
+    cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "record": s == 0} for s in seeds]
+    for h in cfg.heads[1:]:
+        cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h} for s in seeds]
+        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "insert_head": h} for s in seeds]
+    for c in cells:
+        c.update(models=str(models), cfg=cfg)
+    res = run_cells(_trial_cell, cells, backend, desc="evaluation trials")
+    log["durations"]["evaluation_s"] = time.perf_counter() - t0
+
+    def frac(rows):
+        return float(np.mean([r["success"] for r in rows])) if rows else None
+
+    main = [r for r in res if r["insert_head"] == "small"]
+    table2: dict[str, dict[str, float | None]] = {}
+    for meth in METHODS:
+        table2[meth] = {t: frac([r for r in main if r["kind"] == "subtask" and r["method"] == meth and r["task"] == t])
+                        for t in TASKS}
+        table2[meth]["full"] = frac([r for r in main if r["kind"] == "full" and r["method"] == meth])
+    comp = [r for r in main if r["kind"] == "composed"]
+    table2["composed"] = {"full": frac(comp)}
+    for t in TASKS:  # a composed run succeeds at a sub-task when it gets past it
+        table2["composed"][t] = frac([{"success": r["success"] or _reached(r, t)} for r in comp])
+    table1 = {}
+    for h in cfg.heads:
+        rows = [r for r in res if r["insert_head"] == h]
+        table1[h] = {"insert": frac([r for r in rows if r["kind"] == "subtask" and r["method"] == "CNN" and r["task"] == "insert"]),
+                     "full": frac([r for r in rows if r["kind"] == "composed"])}
+    violations = {f"{r['method']}_{r['task']}": r.get("message", "") for r in main
+                  if r.get("status") == "violation"}
+    sequences = [r["sequence"] for r in comp]
+    expected = ["MP_pick", "MP_move", "CNN_insert"]
+    results = {
+        "table2": table2,
+        "table1": table1,
+        "composed_sequences": sequences,
+        "composed_faults": [r["faults"] for r in comp],
+        "sequence_is_mp_mp_cnn": float(np.mean([s == expected for s in sequences])) if sequences else None,
+        "safety_violations": violations,
+        "trials": [{k: v for k, v in r.items() if not isinstance(v, np.ndarray) and k != "scores"} for r in res],
+        "training": log,
+        "targets": {
+            "composed_full>=0.9": (table2["composed"]["full"] or 0) >= 0.9,
+            "MP_insert<=0.3": (table2["MP"]["insert"] or 0) <= 0.3,
+            "DMP_insert<=0.3": (table2["DMP"]["insert"] or 0) <= 0.3,
+            "CNN_insert>=0.9": (table2["CNN"]["insert"] or 0) >= 0.9,
+        },
+    }
+    rec = next((r for r in comp if "frames_head" in r), None)
+    if rec is not None:
+        results["fig20"] = _fig20(rec, models, cfg, out_dir)
+    log["durations"]["total_s"] = time.perf_counter() - t_all
+    write_results(out_dir, NAME, results, config=cfg, seeds=seeds, durations=log["durations"])
+    return results
+
+
+def _reached(r: dict[str, Any], task: str) -> bool:
+    seq = r.get("sequence", [])
+    later = TASKS[TASKS.index(task) + 1 :]
+    return any(s.endswith(tuple(later)) for s in seq)
+
+
+def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dict[str, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from skillweave.scoring.gse import GoalScoreEstimator
+
+    m = _load_models(models, cfg, cfg.heads)
+    lat = m["encoder"].encode_frames(rec["frames_head"], rec["frames_wrist"])
+    traces = {"head": GoalScoreEstimator.load(models / "gse_head").score(lat[:, : cfg.latent_dim]),
+              "wrist": GoalScoreEstimator.load(models / "gse_wrist").score(lat[:, cfg.latent_dim :]),
+              "both": m["gse"].score(lat)}
+    fig, ax = plt.subplots(figsize=(7, 3))
+    for k, v in traces.items():
+        ax.plot(v, label=f"{k} camera" if k != "both" else "head + wrist (composer)")
+    ax.set_xlabel("control step")
+    ax.set_ylabel("goal score")
+    ax.set_title(f"Fig 20: goal score during a composed run ({' → '.join(rec['sequence'])})", fontsize=8)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / f"{NAME}_fig20.png", dpi=120)
+    plt.close(fig)
+    idx = np.linspace(0, len(rec["frames_head"]) - 1, 8).round().astype(int)
+    strip = np.concatenate([np.concatenate([rec["frames_head"][i], rec["frames_wrist"][i]], 0) for i in idx], 1)
+    from PIL import Image
+
+    Image.fromarray(strip).resize((strip.shape[1] * 2, strip.shape[0] * 2), Image.NEAREST).save(
+        out_dir / f"{NAME}_strip.png")
+    return {k: v.tolist() for k, v in traces.items()}

@@ -1,0 +1,456 @@
+"""Chapter 4 reproduction: Fig 28-31, Tables 3-5, interpolation between specifications.
+
+Sections (each a key of the results JSON):
+* ``accuracy``: Fig 28, validity accuracy on novel-item test scenes vs training trajectories per scene
+  for the full / AE / classifier specification models and the MaxEnt-IRL baseline, over data
+  randomisations (mean, quartiles).
+* ``latent``: Fig 29, validity over the z_θ plane per user type for one scene + sampled bundles.
+* ``interpolation``: blend the type conditioning careful → aggressive; validity of the samples.
+* ``editing``: Table 3 / Fig 30, 30 gradient steps on z_θ from an invalid start; judged by the rule.
+* ``causal``: Table 4, Eq. 12-13 with permutation tests; the link matrix.
+* ``rules``: Table 5 / Fig 31, CP-SAT envelopes on the drill workbench; a cost map and a planned path.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from skillweave.core.results import write_results
+from skillweave.sweep import SweepBackend, run_cells
+
+TYPES = ("careful", "normal", "aggressive")
+ITEMS = ("bowl", "plate", "cutlery", "glass")
+EXPECTED_LINKS = {
+    "careful": {o: True for o in ITEMS},
+    "normal": {o: o == "glass" for o in ITEMS},
+    "aggressive": {o: False for o in ITEMS},
+}
+
+
+@dataclass
+class Config:
+    """Sizes of every section; ``quick`` changes only counts, never the models or the code path."""
+
+    seeds: int = 10  # data randomisations for Fig 28
+    per_scene: tuple[int, ...] = (1, 2, 3, 4, 5, 6, 7, 8, 9)
+    variants: tuple[str, ...] = ("full", "ae", "classifier", "irl")
+    n_train_scenes: int = 20  # per user type
+    n_test_scenes: int = 20  # per user type, novel items
+    n_traj: int = 10  # demonstrations per scene
+    model_steps: int = 600
+    edit_steps: int = 30
+    edit_starts: int = 2  # invalid initial trajectories per test scene and type
+    causal_z_per_scene: int = 32
+    causal_permutations: int = 5000
+    interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
+    interp_scenes: int = 10
+    rules_examples: tuple[int, ...] = (2, 5, 10, 20, 40)
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+
+
+def make_config(quick: bool, seeds: int | None) -> Config:
+    cfg = Config(seeds=2, n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
+                 causal_permutations=2000) if quick else Config()
+    if seeds is not None:
+        cfg.seeds = seeds
+    return cfg
+
+
+# --- data ---------------------------------------------------------------------------------------------------
+def _data(seed: int, cfg: Config):
+    from skillweave.specify.tabletop import make_split
+
+    rng = np.random.default_rng(seed)
+    train = make_split(rng, cfg.n_train_scenes, cfg.n_traj, "train")
+    test = make_split(rng, cfg.n_test_scenes, cfg.n_traj, "novel")
+    return train, test
+
+
+def _model_config(seed: int, variant: str, cfg: Config):
+    from skillweave.specify.model import SpecificationConfig
+
+    return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed)
+
+
+def _accuracy(predict, test) -> float:
+    """Mean over user types of the accuracy on that type's test demonstrations."""
+    data = test.all()
+    types = np.array(data.user_type)
+    accs = []
+    for t in TYPES:
+        sel = types == t
+        p = predict(test.images, data.z[sel], t, data.scene[sel])
+        accs.append(float(((p > 0.5) == data.valid[sel]).mean()))
+    return float(np.mean(accs))
+
+
+def accuracy_cell(seed: int, variant: str, cfg: Config) -> dict:
+    """Fig 28 cell: one data randomisation, one model kind, every trajectories-per-scene count."""
+    import torch
+
+    from skillweave.specify.irl import MaxEntIRL
+    from skillweave.specify.model import SpecificationModel
+
+    torch.set_num_threads(1)
+    train, test = _data(seed, cfg)
+    out, t0 = [], time.perf_counter()
+    for k in cfg.per_scene:
+        data = train.subset(k, np.random.default_rng(seed * 1000 + k))
+        if variant == "irl":
+            irl = MaxEntIRL().fit(data)
+            out.append(_accuracy(irl.predict_proba, test))
+        else:
+            m = SpecificationModel(_model_config(seed, variant, cfg)).fit(data)
+            out.append(_accuracy(lambda im, z, t, sc, m=m: m.predict_proba(im, z, t, scene=sc), test))
+    return {"seed": seed, "variant": variant, "accuracy": out, "seconds": time.perf_counter() - t0}
+
+
+# --- sections on the main model -------------------------------------------------------------------------
+def _latent_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
+    import matplotlib.pyplot as plt
+
+    from skillweave.specify.demonstrators import z_valid
+
+    scene_i = 0
+    sc, img = test.scenes[scene_i], test.images[scene_i]
+    g = np.linspace(model.z_low[0], model.z_high[0], 61)
+    grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    res: dict = {"scene": scene_i, "types": {}}
+    fig, axes = plt.subplots(2, 3, figsize=(12, 8))
+    for j, t in enumerate(TYPES):
+        p = model.predict_proba(img, grid, t)
+        truth = z_valid(grid, sc, t)
+        zs, bundle = model.sample_valid(img, t, 300, rng)
+        res["types"][t] = {
+            "frac_valid_model": float((p > 0.5).mean()), "frac_valid_true": float(truth.mean()),
+            "agreement": float(((p > 0.5) == truth).mean()), "n_samples": len(zs),
+            "n_bundles": int(len(set(bundle.tolist()) - {-1})),
+            "samples_valid_true": float(z_valid(zs, sc, t).mean()) if len(zs) else None,
+        }
+        ax = axes[0, j]
+        ax.imshow(p.reshape(61, 61), origin="lower", extent=[g[0], g[-1], g[0], g[-1]], vmin=0, vmax=1,
+                  cmap="RdYlGn")
+        ax.contour(g, g, truth.reshape(61, 61).astype(float), levels=[0.5], colors="k", linewidths=1)
+        if len(zs):
+            ax.scatter(zs[:, 0], zs[:, 1], c=bundle, s=4, cmap="tab10")
+        ax.set_title(f"{t}: p(valid | z_θ) (black: true boundary)")
+        ax.set_xlabel("z_θ x")
+        ax.set_ylabel("z_θ y")
+        ax = axes[1, j]
+        ax.imshow(img, extent=[0, 1, 0, 1])
+        for zi in zs[:40]:
+            path = model.path(zi)
+            ax.plot(path[:, 0], path[:, 1], lw=0.6, alpha=0.6)
+        ax.set_title(f"{t}: sampled valid trajectories")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig29_latent.png", dpi=110)
+    plt.close(fig)
+    return res
+
+
+def _interpolation_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
+    import matplotlib.pyplot as plt
+
+    from skillweave.specify.demonstrators import z_valid
+
+    rows = []
+    fig, ax = plt.subplots(figsize=(5, 5))
+    ax.imshow(test.images[0], extent=[0, 1, 0, 1])
+    colours = plt.cm.viridis(np.linspace(0, 1, len(cfg.interp_weights)))
+    for w, col in zip(cfg.interp_weights, colours):
+        blend = {"careful": 1 - w, "aggressive": w}
+        valid_under = {t: [] for t in TYPES}
+        lengths = []
+        for i in range(min(cfg.interp_scenes, len(test.scenes))):
+            zs, _ = model.sample_valid(test.images[i], blend, 100, rng)
+            if not len(zs):
+                continue
+            for t in TYPES:
+                valid_under[t].append(float(z_valid(zs, test.scenes[i], t).mean()))
+            paths = model.path(zs, 60)
+            lengths.append(float(np.linalg.norm(np.diff(paths, axis=1), axis=-1).sum(-1).mean()))
+            if i == 0:
+                for zi in zs[:15]:
+                    p = model.path(zi)
+                    ax.plot(p[:, 0], p[:, 1], color=col, lw=0.8, alpha=0.7)
+        rows.append({"weight_aggressive": w, "mean_length": float(np.mean(lengths)) if lengths else None,
+                     "valid_under": {t: float(np.mean(v)) if v else None for t, v in valid_under.items()}})
+    ax.set_title("careful (purple) → aggressive (yellow)")
+    fig.savefig(out_dir / "fig4_interpolation.png", dpi=110)
+    plt.close(fig)
+    return {"blend": "careful→aggressive", "rows": rows}
+
+
+def _editing_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
+    import matplotlib.pyplot as plt
+
+    from skillweave.specify.demonstrators import Z_HIGH, Z_LOW, z_valid
+
+    success: dict[str, list[bool]] = {t: [] for t in TYPES}
+    examples = []
+    for i, sc in enumerate(test.scenes):
+        for t in TYPES:
+            cand = rng.uniform(Z_LOW, Z_HIGH, size=(400, 2))
+            bad = cand[~z_valid(cand, sc, t)][: cfg.edit_starts]
+            if not len(bad):
+                continue
+            path = model.edit(test.images[i], bad, t, steps=cfg.edit_steps)
+            ok = z_valid(path[-1], sc, t)
+            success[t] += ok.tolist()
+            if len(examples) < 3 and t == "careful":
+                examples.append((i, bad[0]))
+    res = {t: float(np.mean(v)) if v else None for t, v in success.items()}
+    res_n = {t: len(v) for t, v in success.items()}
+    fig, axes = plt.subplots(len(examples), 3, figsize=(10, 3.4 * len(examples)), squeeze=False)
+    for r, (i, z0) in enumerate(examples):
+        for c, t in enumerate(TYPES):
+            ax = axes[r, c]
+            ax.imshow(test.images[i], extent=[0, 1, 0, 1])
+            path = model.edit(test.images[i], z0[None], t, steps=cfg.edit_steps)[:, 0]
+            cols = plt.cm.Blues(np.linspace(0.35, 1.0, len(path)))[::-1]
+            for zi, col in zip(path[:: max(1, len(path) // 10)], cols[:: max(1, len(path) // 10)]):
+                p = model.path(zi)
+                ax.plot(p[:, 0], p[:, 1], color=col, lw=1)
+            ok = bool(z_valid(path[-1], test.scenes[i], t)[0])
+            ax.set_title(f"scene {i}, {t}: {'valid' if ok else 'invalid'}")
+            ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig30_editing.png", dpi=110)
+    plt.close(fig)
+    return {**res, "n": res_n}
+
+
+def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
+    import matplotlib.pyplot as plt
+
+    from skillweave.specify.causal import CausalConfig, symbol_effects, type_effects
+    from skillweave.specify.demonstrators import Z_HIGH, Z_LOW, z_valid
+    from skillweave.specify.scenes import Scene, overlay_symbol, random_symbol, symbol_distance
+
+    n = len(test.scenes)
+    z = rng.uniform(Z_LOW, Z_HIGH, size=(n * cfg.causal_z_per_scene, 2))
+    scene = np.repeat(np.arange(n), cfg.causal_z_per_scene)
+    ccfg = CausalConfig(n_permutations=cfg.causal_permutations, seed=cfg.seed)
+    added: dict[str, list] = {o: [] for o in ITEMS}  # the symbols each intervention added, for the truth
+
+    def make_overlay(o: str):
+        def f(image: np.ndarray, i: int, r: np.random.Generator) -> np.ndarray:
+            syms = test.scenes[i].symbols
+            for _ in range(100):
+                s = random_symbol(o, "novel", r)
+                ends = symbol_distance(np.stack([test.scenes[i].start, test.scenes[i].goal]), [s])
+                if ends.min() > 0.08 and all(
+                    symbol_distance(np.array([[q.x, q.y]]), [s])[0, 0] > q.extent + 0.02 for q in syms
+                ):
+                    break
+            added[o].append((i, s))
+            return overlay_symbol(image, s, "novel")
+        return f
+
+    def predict(images, zz, sc, t):
+        return model.predict_proba(images, zz, t, scene=sc)
+
+    t0 = time.perf_counter()
+    sym = symbol_effects(predict, test.images, z, scene, TYPES, {o: make_overlay(o) for o in ITEMS}, ccfg)
+    typ = type_effects(predict, test.images, z, scene, TYPES, ccfg)
+    # the same interventions judged by the demonstrators' true rules (what the surrogate should match)
+    true_p: dict = {t: {} for t in TYPES}
+    for t in TYPES:
+        true_p[t]["none"] = float(np.mean([z_valid(z[scene == i], test.scenes[i], t).mean() for i in range(n)]))
+        for o in ITEMS:
+            vals = [z_valid(z[scene == i], Scene(test.scenes[i].symbols + [s], "novel"), t).mean()
+                    for i, s in added[o]]
+            true_p[t][o] = float(np.mean(vals))
+    recovered = all(sym["links"][t][o] == EXPECTED_LINKS[t][o] for t in TYPES for o in ITEMS)
+    fig, ax = plt.subplots(figsize=(6, 3))
+    mat = np.array([[sym["p_valid"][t][c] for c in ("none", *ITEMS)] for t in TYPES])
+    ax.imshow(mat, cmap="RdYlGn", vmin=0, vmax=1)
+    for r, t in enumerate(TYPES):
+        for c, col in enumerate(("none", *ITEMS)):
+            bold = col != "none" and sym["links"][t][col]
+            ax.text(c, r, f"{mat[r, c]:.2f}" + ("*" if bold else ""), ha="center", va="center",
+                    fontweight="bold" if bold else "normal")
+    ax.set_xticks(range(5), ["none", *ITEMS])
+    ax.set_yticks(range(3), TYPES)
+    ax.set_title("Table 4: E[p(v | x, do(·))] (* = causal link)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "table4_causal.png", dpi=110)
+    plt.close(fig)
+    return {
+        "p_valid": sym["p_valid"], "links": sym["links"], "p_values": sym["p_values"], "effect": sym["effect"],
+        "type_effects": typ, "true_p_valid": true_p, "expected_links": EXPECTED_LINKS,
+        "recovered": recovered, "settings": asdict(ccfg), "seconds": time.perf_counter() - t0,
+    }
+
+
+# --- rules ----------------------------------------------------------------------------------------------------
+def _rules_section(cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
+    import matplotlib.pyplot as plt
+
+    from skillweave.specify.rules import RuleFitter, cost_map, distances, is_valid, plan_path
+    from skillweave.specify.workbench import AREA, DRILL_GOAL, DRILL_START, OBJECTS, PARTICIPANTS, demonstrations
+
+    n_max = max(cfg.rules_examples)
+    res: dict = {}
+    times: list[float] = []
+    fig, axes = plt.subplots(2, len(PARTICIPANTS), figsize=(4.5 * len(PARTICIPANTS), 7), squeeze=False)
+    fitted = {}
+    for c, p in enumerate(PARTICIPANTS):
+        trs, v = demonstrations(p, n_max, n_max, rng)
+        d = distances(trs, OBJECTS)
+        iv, ii = np.flatnonzero(v), np.flatnonzero(~v)
+        prog = {"vary_valid": [], "vary_invalid": []}
+        for key, counts in (("vary_valid", [(k, n_max) for k in cfg.rules_examples]),
+                            ("vary_invalid", [(n_max, k) for k in cfg.rules_examples])):
+            for nv, ni in counts:
+                idx = np.concatenate([iv[:nv], ii[:ni]])
+                env = RuleFitter([d[i] for i in idx], v[idx], p.f_max).envelope()
+                times += env.solve_times_s
+                prog[key].append({"n_valid": int(nv), "n_invalid": int(ni), "bounds": env.bounds,
+                                  "lt_min": env.lt_min, "lt_max": env.lt_max})
+        final = prog["vary_valid"][-1]
+        truth = p.truth()
+        res[p.name] = {
+            name: {"min": final["bounds"][name][0], "max": final["bounds"][name][1], "true": truth[name],
+                   "lt_min": final["lt_min"][name], "lt_max": final["lt_max"][name],
+                   "inside": final["bounds"][name][0] <= truth[name] <= final["bounds"][name][1]}
+            for name in truth
+        }
+        res[p.name]["f_max"] = p.f_max
+        res[p.name]["progression"] = prog
+        widths = [sum(b["bounds"][n][1] - b["bounds"][n][0] for n in truth) for b in prog["vary_valid"]]
+        widths_i = [sum(b["bounds"][n][1] - b["bounds"][n][0] for n in truth) for b in prog["vary_invalid"]]
+        res[p.name]["narrows"] = bool(widths[-1] <= widths[0] and widths_i[-1] <= widths_i[0]
+                                      and widths[-1] < widths[0] + widths_i[0])
+        fitted[p.name] = final
+        for r, key in enumerate(("vary_valid", "vary_invalid")):
+            ax = axes[r, c]
+            xs = [b["n_valid" if key == "vary_valid" else "n_invalid"] for b in prog[key]]
+            for name, col in zip(truth, ("k", "tab:blue", "tab:orange")):
+                lo = [b["bounds"][name][0] for b in prog[key]]
+                hi = [b["bounds"][name][1] for b in prog[key]]
+                ax.fill_between(xs, lo, hi, color=col, alpha=0.25)
+                ax.axhline(truth[name], color=col, ls="--", lw=0.8)
+                ax.plot(xs, hi, color=col, label=name)
+                ax.plot(xs, lo, color=col)
+            ax.set_xscale("log")
+            ax.set_xlabel("valid examples" if key == "vary_valid" else "invalid examples")
+            ax.set_ylabel("threshold (px)")
+            ax.set_title(f"{p.name}: envelope ({n_max} {'invalid' if key == 'vary_valid' else 'valid'} fixed)")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig31_envelopes.png", dpi=110)
+    plt.close(fig)
+
+    # cost map from participant 1's safest fitted rules, and one planned path
+    p = PARTICIPANTS[0]
+    b = fitted[p.name]["bounds"]
+    t_min, radii = b["T_min"][1], np.array([b["R_1"][1], b["R_2"][1]])
+    cmap = cost_map((AREA[1], AREA[0]), OBJECTS, t_min, radii)
+    t0 = time.perf_counter()
+    path = plan_path(cmap, tuple(DRILL_START.astype(int)), tuple(DRILL_GOAL.astype(int)), weight=1.0)
+    plan_s = time.perf_counter() - t0
+    # resample at the demonstrations' typical spacing before judging it with the true rule
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    q = np.linspace(0, s[-1], max(3, int(s[-1] / 5)))
+    judged = np.stack([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])], -1)
+    dj = distances([judged], OBJECTS)[0]
+    plan = {"participant": p.name, "thresholds_used": {"T_min": t_min, "R": radii.tolist()},
+            "length_px": float(s[-1]), "straight_px": float(np.linalg.norm(DRILL_GOAL - DRILL_START)),
+            "valid_under_true_rule": {q_.name: is_valid(dj, q_.t_min, q_.radii, q_.f_max) for q_ in PARTICIPANTS},
+            "plan_seconds": plan_s}
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    shown = np.where(np.isfinite(cmap), cmap, np.nan)
+    ax.imshow(shown, origin="upper", cmap="magma_r")
+    ax.imshow(np.where(np.isinf(cmap), 1.0, np.nan), origin="upper", cmap="Greys", vmin=0, vmax=1)
+    ax.plot(path[:, 0], path[:, 1], "c-", lw=2)
+    ax.plot(*DRILL_START, "go")
+    ax.plot(*DRILL_GOAL, "r*")
+    ax.set_title(f"cost map from {p.name}'s fitted rules + planned drill path")
+    fig.savefig(out_dir / "fig31_costmap_path.png", dpi=110)
+    plt.close(fig)
+    res["_plan"] = plan
+    res["_cp_sat"] = {"n_solves": len(times), "mean_s": float(np.mean(times)), "max_s": float(np.max(times)),
+                      "total_s": float(np.sum(times))}
+    return res
+
+
+# --- driver -----------------------------------------------------------------------------------------------------
+def _fig28(acc: dict, cfg: Config, out_dir: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for v, d in acc.items():
+        ax.plot(cfg.per_scene, d["mean"], marker="o", label=v)
+        ax.fill_between(cfg.per_scene, d["q1"], d["q3"], alpha=0.2)
+    ax.set_xlabel("training trajectories per scene")
+    ax.set_ylabel("accuracy on novel-item test scenes")
+    ax.set_title(f"Fig 28 ({cfg.seeds} data randomisations)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig28_accuracy.png", dpi=110)
+    plt.close(fig)
+
+
+def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import torch
+
+    from skillweave.specify.model import SpecificationModel
+
+    torch.set_num_threads(1)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    durations: dict[str, float] = {}
+    rng = np.random.default_rng(config.seed)
+
+    t0 = time.perf_counter()
+    cells = [{"seed": 1000 + s, "variant": v, "cfg": config} for s in range(config.seeds) for v in config.variants]
+    cell_out = run_cells(accuracy_cell, cells, backend, desc="fig28")
+    acc: dict = {}
+    for v in config.variants:
+        a = np.array([c["accuracy"] for c in cell_out if c["variant"] == v])
+        acc[v] = {"mean": a.mean(0).tolist(), "q1": np.quantile(a, 0.25, axis=0).tolist(),
+                  "q3": np.quantile(a, 0.75, axis=0).tolist(), "per_seed": a.tolist()}
+    _fig28(acc, config, out_dir)
+    durations["accuracy"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    train, test = _data(config.seed, config)
+    model = SpecificationModel(_model_config(config.seed, "full", config)).fit(train.all())
+    model.save(out_dir / "model_full")
+    durations["main_model"] = time.perf_counter() - t0
+    results: dict = {"accuracy": acc}
+    for name, fn in (("latent", _latent_section), ("interpolation", _interpolation_section),
+                     ("editing", _editing_section), ("causal", _causal_section)):
+        t0 = time.perf_counter()
+        results[name] = fn(model, test, config, out_dir, rng)
+        durations[name] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    rules = _rules_section(config, out_dir, rng)
+    results["rules"] = {k: v for k, v in rules.items() if not k.startswith("_")}
+    results["planning"] = rules["_plan"]
+    results["cp_sat_times"] = rules["_cp_sat"]
+    durations["rules"] = time.perf_counter() - t0
+
+    results["targets"] = {
+        "full_at_1_ge_0.72": acc["full"]["mean"][0] >= 0.72 if config.per_scene[0] == 1 else None,
+        "full_at_9_ge_0.99": acc["full"]["mean"][-1] >= 0.99 if config.per_scene[-1] == 9 else None,
+        "full_above_irl": bool(np.mean(acc["full"]["mean"]) > np.mean(acc["irl"]["mean"])) if "irl" in acc else None,
+        "editing": {t: (results["editing"][t] or 0) >= g for t, g in
+                    (("careful", 0.75), ("normal", 0.95), ("aggressive", 1.0))},
+        "causal_recovered": results["causal"]["recovered"],
+        "thresholds_inside": all(r[n]["inside"] for r in results["rules"].values() for n in ("T_min", "R_1", "R_2")),
+        "envelopes_narrow": all(r["narrows"] for r in results["rules"].values()),
+    }
+    write_results(out_dir, "specifications", results, config=config, seeds=list(range(config.seeds)),
+                  durations=durations)
+    return results
