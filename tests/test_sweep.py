@@ -11,7 +11,8 @@ from skillweave.sweep import SweepBackend, run_cells
 
 def _cells():
     cfg = make_config(quick=True)
-    return [dict(n_states=30, dyn_noise=p, goal_noise=q, seeds=[1, 2, 3], cfg=cfg) for p in (0.0, 0.3) for q in (0.0, 0.3)]
+    grid = [(p, q) for p in (0.0, 0.3) for q in (0.0, 0.3)]
+    return [dict(n_states=30, dyn_noise=p, goal_noise=q, seeds=[1, 2, 3], cfg=cfg) for p, q in grid]
 
 
 def test_local_pool_matches_in_process():

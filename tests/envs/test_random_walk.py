@@ -1,8 +1,8 @@
+import gymnasium as gym
 import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 import skillweave.envs  # noqa: F401  (registration)
-import gymnasium as gym
 from skillweave.envs.random_walk import RandomWalkEnv
 from skillweave.skills.random_walk import RandomWalkDynamics
 
@@ -20,7 +20,7 @@ def test_walk_dynamics_and_wall():
     assert env.step(0)[0] == 1  # wall at the left
     for _ in range(2):
         env.step(1)
-    s, r, term, trunc, info = env.step(1)
+    s, r, term, _, info = env.step(1)
     assert (s, r, term, info["success"]) == (4, 1.0, True, True)
 
 

@@ -116,7 +116,9 @@ class Composer:
             try:
                 obs = s.observe(observation)
             except Exception as e:  # a broken observe is a configuration error, not a runtime fault
-                raise SkillSpaceError(f"skill {s.name!r}: observe() failed on the environment's observation: {e}") from e
+                raise SkillSpaceError(
+                    f"skill {s.name!r}: observe() failed on the environment's observation: {e}"
+                ) from e
             if not s.observation_space.contains(_as_space_sample(obs, s.observation_space)):
                 shape = getattr(np.asarray(obs), "shape", None) if not isinstance(obs, dict) else "dict"
                 raise SkillSpaceError(
@@ -253,7 +255,8 @@ class Composer:
             for n in list(cooldown):
                 cooldown[n] -= 1
             if dec.chosen is None:
-                msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {dec.errors or 'initiation sets all false'}"
+                why = dec.errors or "every initiation set is false"
+                msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {why}"
                 if cfg.no_applicable == "error":
                     raise NoApplicableSkillError(msg)
                 trace.stop_reason = "no applicable skill"

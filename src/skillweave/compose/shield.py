@@ -2,7 +2,8 @@
 
 :class:`SafetyShield` wraps a skill whose environment actions are joint position targets (first
 ``n_joints`` entries). Before an action reaches the environment it checks the targets against the joint
-limits (less a margin) and the implied joint velocity |target − q| / dt against the velocity limits. A
+limits (less a margin) and the commanded joint velocity — the change of the target since the previous
+command (since the measured joints for the first command), over dt — against the velocity limits. A
 violating command is not executed: the shield holds the current joints, ends the activation with
 ``SkillStatus.VIOLATION`` and appends an event to :attr:`events`.
 """
@@ -65,6 +66,7 @@ class SafetyShield(Skill):
         self._high = np.asarray(config.q_high) - config.margin
         self._vmax = np.asarray(config.v_max)
         self._violated = False
+        self._last_target: np.ndarray | None = None
 
     def observe(self, shared_state: Any) -> Any:
         return self.inner.observe(shared_state)
@@ -81,14 +83,17 @@ class SafetyShield(Skill):
     def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
         super().on_selected(shared_state, rng)
         self._violated = False
+        self._last_target = None
         self.inner.on_selected(shared_state, rng)
 
     def step(self, shared_state: Any) -> Any:
         action = np.asarray(self.inner.step(shared_state), dtype=np.float64).copy()
         n = len(self._low)
         q = np.asarray(self.joints_of(shared_state), dtype=np.float64).reshape(n)
-        target = action[:n]
-        speed = np.abs(target - q) / self.config.dt
+        target = action[:n].copy()
+        ref = q if self._last_target is None else self._last_target
+        speed = np.abs(target - ref) / self.config.dt
+        self._last_target = target
         bad_pos = np.flatnonzero((target < self._low) | (target > self._high))
         bad_vel = np.flatnonzero(speed > self._vmax)
         if bad_pos.size or bad_vel.size:

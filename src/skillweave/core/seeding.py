@@ -10,7 +10,7 @@ import numpy as np
 def seed_everything(seed: int) -> np.random.Generator:
     """Seed Python, NumPy and torch (if imported) and return a NumPy generator for ``seed``."""
     random.seed(seed)
-    np.random.seed(seed % (2**32))
+    np.random.seed(seed % (2**32))  # noqa: NPY002  (third-party code may still use the legacy global RNG)
     try:
         import torch
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-import numpy as np
 
 
 class RandomWalkEnv(gym.Env):
@@ -20,7 +19,7 @@ class RandomWalkEnv(gym.Env):
     Observation: ``Discrete(N + 2)``, the current state index. Action: ``Discrete(2)``, 0 left / 1 right.
     """
 
-    metadata = {"render_modes": ["ansi"]}
+    metadata = {"render_modes": ["ansi"]}  # noqa: RUF012  (Gymnasium convention)
 
     def __init__(self, n_states: int = 19, left_terminal: bool = False, max_episode_steps: int | None = None,
                  render_mode: str | None = None) -> None:

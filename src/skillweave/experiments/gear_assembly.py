@@ -246,7 +246,6 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
         "cnn": {t: NeuralPolicy.load(models / f"cnn_{t}_small") for t in TASKS},
         "cnn_heads": {h: NeuralPolicy.load(models / f"cnn_insert_{h}") for h in heads if (models / f"cnn_insert_{h}").exists()},
         "dmp": {t: DMPModel.load(models / f"dmp_{t}") for t in TASKS},
-        "grip": {t: np.load(models / f"dmp_{t}_grip.npy") for t in TASKS},
     }
     if (models / "gse").exists():
         m["gse"] = GoalScoreEstimator.load(models / "gse")
@@ -281,7 +280,7 @@ def _library(models: Path, cfg: Config, insert_head: str = "small", with_dynamic
     caps = {"pick": 150, "move": 90, "insert": 50}
     for t in TASKS:
         lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
-        lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, m["dmp"][t], m["grip"][t], dynamics=dyn.get(f"DMP_{t}"))
+        lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, m["dmp"][t], dynamics=dyn.get(f"DMP_{t}"))
         pol = m["cnn_heads"].get(insert_head, m["cnn"][t]) if t == "insert" else m["cnn"][t]
         lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=-0.1, action_high=0.1, to_env=delta_to_env,
                                       can_start=cnn_initiation(t, scfg), termination=cnn_termination(t, scfg),
@@ -461,14 +460,11 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         refs = run_cells(_mp_reference_cell, [{"seed": cfg.dmp_seed0 + i, "cfg": cfg} for i in range(cfg.n_dmp_refs)],
                          backend, desc="MP references for DMPs")
         for t in TASKS:
-            trajs = [r[t][0] for r in refs if t in r]
-            grips = [r[t][1] for r in refs if t in r]
+            trajs = [r[t] for r in refs if t in r]
             T = int(np.median([len(x) for x in trajs]))
-            dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=25))
+            dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=15))
             dmp.fit(trajs)
             dmp.save(models / f"dmp_{t}")
-            sched = np.mean([np.interp(np.linspace(0, 1, 50), np.linspace(0, 1, len(g)), g) for g in grips], 0)
-            np.save(models / f"dmp_{t}_grip.npy", sched)
     log["durations"]["dmp_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()

@@ -31,6 +31,7 @@ class GPPolicyConfig:
         signal_var: prior variance of each action component (≈ squared step size).
         noise_var: observation noise variance (demonstrator's directional noise × step).
         max_points: training points kept (evenly strided subsample above it).
+        context_dims: trailing input columns that are a discrete context (kernel δ on them; see GPPolicy).
         max_action_norm: predicted steps are shortened to this norm (None: no limit).
         backend: ``"numpy"``, ``"sklearn"`` or ``"gpytorch"``.
     """
@@ -39,67 +40,102 @@ class GPPolicyConfig:
     signal_var: float = 0.01
     noise_var: float = 1e-4
     max_points: int = 2000
+    context_dims: int = 0
     max_action_norm: float | None = 0.1
     backend: str = "numpy"
 
     def __post_init__(self) -> None:
         if self.backend not in ("numpy", "sklearn", "gpytorch"):
             raise InvalidInputError(f"GP backend must be 'numpy', 'sklearn' or 'gpytorch', got {self.backend!r}")
+        if self.context_dims < 0:
+            raise InvalidInputError(f"context_dims must be >= 0, got {self.context_dims}")
         if self.lengthscale <= 0 or self.signal_var <= 0 or self.noise_var <= 0:
             raise InvalidInputError("lengthscale, signal_var and noise_var must be positive")
 
 
 class GPPolicy:
-    """GP regression from policy inputs (n, d_in) to actions (n, d_a); zero action before the first fit."""
+    """GP regression from policy inputs (n, d_in) to actions (n, d_a); zero action before the first fit.
+
+    With ``context_dims = c`` the last c input columns are a discrete context (e.g. the task phase) and
+    the kernel is RBF(continuous part) × δ(context): points in different contexts are uncorrelated, so the
+    posterior factorises into one GP per context — same mean as one GP on the joint data, far cheaper.
+    """
 
     def __init__(self, config: GPPolicyConfig | None = None):
         self.config = config or GPPolicyConfig()
-        self._model: object | None = None
+        self._models: dict[tuple[float, ...], object] = {}
         self._d_in: int | None = None
         self._d_a: int | None = None
         self.n_train = 0
 
     @property
     def fitted(self) -> bool:
-        return self._model is not None
+        return bool(self._models)
+
+    @property
+    def _model(self) -> object | None:
+        """The single model when there is one context (tests and benchmarks inspect it)."""
+        return next(iter(self._models.values())) if len(self._models) == 1 else None
+
+    def _split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self.config.context_dims
+        return (x[:, : x.shape[1] - c], x[:, x.shape[1] - c :]) if c else (x, np.zeros((x.shape[0], 0)))
 
     def fit(self, inputs: np.ndarray, actions: np.ndarray) -> GPPolicy:
-        """Fit on inputs (n, d_in) and actions (n, d_a); n = 0 resets to the unfitted policy."""
+        """Fit on inputs (n, d_in) and actions (n, d_a); n = 0 resets to the unfitted policy.
+
+        Refitting on a training set that extends the previous one (per context) is incremental.
+        """
         x = check_finite(inputs, "policy inputs")
         y = check_finite(actions, "policy actions")
         if x.ndim != 2 or y.ndim != 2 or x.shape[0] != y.shape[0]:
             raise InvalidInputError(f"inputs (n, d_in) and actions (n, d_a) must match, got {x.shape}, {y.shape}")
+        if x.shape[1] <= self.config.context_dims:
+            raise InvalidInputError(f"inputs need more than context_dims={self.config.context_dims} columns")
         self._d_in, self._d_a = x.shape[1], y.shape[1]
         if x.shape[0] == 0:
-            self._model, self.n_train = None, 0
+            self._models, self.n_train = {}, 0
             return self
         if x.shape[0] > self.config.max_points:
             keep = np.linspace(0, x.shape[0] - 1, self.config.max_points).round().astype(int)
             x, y = x[keep], y[keep]
         self.n_train = x.shape[0]
-        if self.config.backend == "numpy":
-            model = self._model if isinstance(self._model, _NumpyGP) else _NumpyGP(self.config)
-            self._model = model.fit(x, y)
-        elif self.config.backend == "sklearn":
-            self._model = _fit_sklearn(x, y, self.config)
-        else:
-            self._model = _TorchGP(x, y, self.config)
+        cont, ctx = self._split(x)
+        keys, inv = np.unique(ctx, axis=0, return_inverse=True)
+        inv = inv.reshape(-1)
+        models: dict[tuple[float, ...], object] = {}
+        for g, key in enumerate(map(tuple, keys)):
+            rows = inv == g
+            xg, yg = cont[rows], y[rows]
+            if self.config.backend == "numpy":
+                old = self._models.get(key)
+                models[key] = (old if isinstance(old, _NumpyGP) else _NumpyGP(self.config)).fit(xg, yg)
+            elif self.config.backend == "sklearn":
+                models[key] = _fit_sklearn(xg, yg, self.config)
+            else:
+                models[key] = _TorchGP(xg, yg, self.config)
+        self._models = models
         return self
 
     def predict(self, inputs: np.ndarray) -> np.ndarray:
-        """Posterior-mean actions for inputs (m, d_in) -> (m, d_a), norm-limited."""
+        """Posterior-mean actions for inputs (m, d_in) -> (m, d_a), norm-limited; unseen context: zero."""
         x = np.atleast_2d(np.asarray(inputs, dtype=np.float64))
         if self._d_in is not None and x.shape[1] != self._d_in:
             raise InvalidInputError(f"policy expects inputs with {self._d_in} features, got {x.shape[1]}")
-        if self._model is None:
-            return np.zeros((x.shape[0], self._d_a or 2))
-        if isinstance(self._model, _NumpyGP):
-            mean = self._model.predict(x)
-        elif isinstance(self._model, _TorchGP):
-            mean = _predict_gpytorch(self._model, x)
+        mean = np.zeros((x.shape[0], self._d_a or 2))
+        if not self._models:
+            return mean
+        cont, ctx = self._split(x)
+        if len(self._models) == 1 and ctx.shape[1] == 0:
+            mean = _predict(next(iter(self._models.values())), cont)
         else:
-            mean = self._model.predict(x)  # type: ignore[attr-defined]
-        mean = mean.reshape(x.shape[0], -1)
+            keys, inv = np.unique(ctx, axis=0, return_inverse=True)
+            inv = inv.reshape(-1)
+            for g, key in enumerate(map(tuple, keys)):
+                model = self._models.get(key)
+                if model is not None:
+                    rows = inv == g
+                    mean[rows] = _predict(model, cont[rows])
         cap = self.config.max_action_norm
         if cap is not None:
             norm = np.linalg.norm(mean, axis=1, keepdims=True)
@@ -153,6 +189,12 @@ class _NumpyGP:
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         return self._k(x, self.x) @ self.alpha
+
+
+def _predict(model: object, x: np.ndarray) -> np.ndarray:
+    if isinstance(model, _TorchGP):
+        return _predict_gpytorch(model, x)
+    return np.asarray(model.predict(x)).reshape(x.shape[0], -1)  # type: ignore[attr-defined]
 
 
 def _fit_sklearn(x: np.ndarray, y: np.ndarray, cfg: GPPolicyConfig) -> object:

@@ -79,7 +79,7 @@ class GearSkillConfig:
     descend_step: float = 0.012
     close_steps: int = 10
     settle_steps: int = 12
-    hold_min: float = 0.010
+    hold_min: float = 0.004
     hold_max: float = 0.030
 
 
@@ -303,10 +303,14 @@ class SegmentSkill(Skill):
     def can_start(self, shared_state: Any) -> bool:
         return bool(self._can_start(shared_state))
 
-    def termination(self, shared_state: Any) -> float:
+    def step(self, shared_state: Any) -> Any:
+        # A lost gear ends move/insert as a failure before the next command (the composer re-selects).
         if self.task in ("move", "insert") and not holding(shared_state, self.cfg) and not seated(shared_state):
             self.finish(SkillStatus.FAILURE, "the gear was dropped")
-            return 1.0
+            return np.concatenate([np.asarray(shared_state[STATE][:7], np.float64), [-1.0]])
+        return super().step(shared_state)
+
+    def termination(self, shared_state: Any) -> float:
         return 1.0 if self._i >= len(self.plan) else 0.0
 
 
@@ -315,45 +319,31 @@ class MPSkill(SegmentSkill):
 
 
 class DMPGearSkill(SegmentSkill):
-    """DMP variant: the sub-task's joint trajectory from a DMP imitating MP trajectories.
+    """DMP variant: the sub-task's main joint-space motion from a DMP imitating MP trajectories.
 
-    The DMP generalises the MP joint trajectory to the new start (current joints) and goal (the MP
-    sub-task's final IK configuration); the gripper follows the MP schedule at the same phase.
+    The DMP generalises the MP motion of the sub-task's first segment (approach / transfer / descend) to
+    the new start (current joints) and goal (the same IK configuration the MP skill would plan to); the
+    short contact segments that follow (descend, close, lift) are the same straight segments as MP's.
     """
 
     def __init__(self, name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig, model: DMPModel,
-                 grip_schedule: np.ndarray, dynamics: Dynamics | None = None) -> None:
+                 dynamics: Dynamics | None = None) -> None:
         super().__init__(name, task, kin, cfg, dynamics)
         self.model = model
-        self.grip_schedule = np.asarray(grip_schedule, dtype=np.float64)
 
     def make_segments(self, obs: dict[str, np.ndarray]) -> list[Segment]:
-        goal_segs = plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=False)
+        segs = plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=False)
         q = np.asarray(obs[STATE][:7], dtype=np.float64)
-        goal = goal_segs[-1][0][-1]
-        traj = self.model.rollout(q, goal)[1:]
-        phase = np.linspace(0, 1, len(traj))
-        sched = np.interp(phase, np.linspace(0, 1, len(self.grip_schedule)), self.grip_schedule)
-        grip = np.where(sched > 0, 1.0, -1.0)
-        tail = np.repeat(goal[None], self.cfg.settle_steps, 0)
-        # segments with a constant gripper command each
-        out: list[Segment] = []
-        start = 0
-        for k in range(1, len(traj) + 1):
-            if k == len(traj) or grip[k] != grip[start]:
-                out.append((traj[start:k], float(grip[start])))
-                start = k
-        out.append((tail, float(grip[-1])))
-        return out
+        first, grip = segs[0]
+        traj = self.model.rollout(q, first[-1])[1:]
+        return [(traj, grip), *segs[1:]]
 
 
-def mp_reference(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> tuple[np.ndarray, np.ndarray]:
-    """An MP sub-task trajectory for DMP imitation: joints (K, 7) and gripper (K,)."""
+def mp_reference(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> np.ndarray:
+    """The MP trajectory of a sub-task's first segment, start included: array, shape (K, 7), for DMPs."""
     segs = plan_subtask(kin, task, obs, cfg, use_planner=True)
     q = np.asarray(obs[STATE][:7], dtype=np.float64)
-    joints = np.concatenate([q[None]] + [w for w, _ in segs])
-    grip = np.concatenate([[segs[0][1]]] + [np.full(len(w), g) for w, g in segs])
-    return joints, grip
+    return np.concatenate([q[None], segs[0][0]])
 
 
 def cnn_initiation(task: str, cfg: GearSkillConfig) -> Callable[[Any], bool]:
