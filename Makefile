@@ -38,6 +38,7 @@ lint: install
 
 bench: install
 	$(BIN)/python benchmarks/bench_composer.py --json outputs/bench/composer.json
+	$(BIN)/python benchmarks/bench_lfii.py --json outputs/bench/lfii.json
 
 clean:
 	rm -rf $(VENV) outputs .pytest_cache

@@ -58,7 +58,7 @@ def test_no_intervention_when_misaligned_or_none():
 
 def test_random_eps_pushes_one_step_with_expert_magnitude():
     demo = np.array([0.1, 0.0])
-    ctl, executed, flags = _run(Strategy.RANDOM_EPS, demo, np.zeros(2), steps=2000, epsilon=0.05)
+    _ctl, executed, flags = _run(Strategy.RANDOM_EPS, demo, np.zeros(2), steps=2000, epsilon=0.05)
     assert 50 < flags.sum() < 150
     pushes = executed[flags] - demo
     np.testing.assert_allclose(np.linalg.norm(pushes, axis=1), 0.1)
@@ -69,3 +69,9 @@ def test_bad_config():
         InterventionConfig(window=0)
     with pytest.raises(InvalidInputError):
         InterventionConfig(gain=0.0)
+
+
+def test_epsilon_greedy_threshold_triggers_even_when_misaligned():
+    demo = np.array([0.1, 0.0])
+    ctl, _, flags = _run(Strategy.CONDITIONAL_RANDOM, demo, np.array([0.0, 0.1]), explore_epsilon=1.0)
+    assert flags.any() and ctl.n_interventions >= 1

@@ -7,13 +7,12 @@ from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
 from skillweave.experiments import lfii_navigation as exp
 from skillweave.interact.demonstrators import ExpertDemonstrator
 from skillweave.interact.interventions import InterventionConfig, Strategy
-from skillweave.interact.lfii import LfiiConfig, StateMaps, run_lfii, training_set
+from skillweave.interact.lfii import LfiiConfig, run_lfii, training_set
 from skillweave.interact.nodes import NodeConfig
+from skillweave.interact.policy import GPPolicyConfig
 from skillweave.sweep import SweepBackend
 
-MAPS = StateMaps(
-    policy_input=lambda o: np.column_stack([o[:, 0], o[:, 1], 10.0 * o[:, 2]]), node_state=lambda o: o[:, :2]
-)
+MAPS = exp.MAPS
 
 
 def _run(strategy, n_demos=4, seed=0):
@@ -24,6 +23,7 @@ def _run(strategy, n_demos=4, seed=0):
         n_demos=n_demos,
         intervention=InterventionConfig(window=10, threshold=0.02, magnitude=1.0, gain=0.25),
         nodes=NodeConfig(stride=3),
+        policy=GPPolicyConfig(context_dims=1),
     )
     return run_lfii(Navigation2DEnv(task), ExpertDemonstrator(task.targets), MAPS, cfg, np.random.default_rng(seed))
 
@@ -35,7 +35,7 @@ def test_algorithm1_lfii_intervenes_excludes_d_i_and_demonstrator_recovers():
     pushed = sum(int(d.intervened.sum()) for d in res.demos[2:])
     assert pushed > 0
     assert all(d.success for d in res.demos)  # the demonstrator keeps pursuing its target after a push
-    x, y = training_set(res.demos, MAPS)
+    x, _y = training_set(res.demos, MAPS)
     assert x.shape[0] == sum(len(d) for d in res.demos) - pushed  # D \ D_I
     assert res.policy.n_train == x.shape[0]
     assert res.nodes.n_demos == 4

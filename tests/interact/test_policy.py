@@ -54,3 +54,14 @@ def test_unfitted_far_and_bad_inputs():
         pol.fit(x, y[:-1])
     with pytest.raises(InvalidInputError):
         GPPolicyConfig(backend="tensorflow")
+
+
+def test_context_kernel_equals_one_gp_with_far_apart_contexts():
+    # δ-kernel on the context column == one RBF GP where contexts are 100 lengthscales apart.
+    x, y = _data(240)
+    ctx = np.repeat(np.arange(3.0), 80)[:, None]
+    q = np.column_stack([np.random.default_rng(3).uniform(0, 6, size=(30, 3)), np.tile(np.arange(3.0), 10)])
+    grouped = GPPolicy(GPPolicyConfig(context_dims=1)).fit(np.hstack([x, ctx]), y)
+    joint = GPPolicy().fit(np.hstack([x, 100 * ctx]), y)
+    np.testing.assert_allclose(grouped.predict(q), joint.predict(q * [1, 1, 1, 100]), atol=1e-10)
+    assert np.all(grouped.predict(np.array([[1.0, 1.0, 1.0, 7.0]])) == 0)  # unseen context

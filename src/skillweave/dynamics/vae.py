@@ -14,7 +14,7 @@ import torch
 from torch import nn
 
 from skillweave.core.validation import InvalidInputError
-from skillweave.networks import ConvDecoder, make_encoder
+from skillweave.networks import make_decoder, make_encoder
 from skillweave.networks.checkpoint import load_checkpoint, load_state_strict, save_checkpoint
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
@@ -30,15 +30,21 @@ class VAEConfig:
         latent_dim: d of the planning state s_t.
         encoder: image head kind (``"small"`` | ``"resnet18"`` | ``"resnet50"``).
         feature_dim: encoder output size.
+        decoder: ``"broadcast"`` (spatial broadcast, default: learns object positions in few steps) or
+            ``"conv"`` (transposed convolutions).
         beta: weight of the KL term.
         recon_sigma: pixel σ of the Gaussian reconstruction likelihood.
+        foreground_weight: pixels are weighted 1 + w·|x − median frame|, so small objects on a static
+            background are not drowned by it (0: plain likelihood).
     """
 
     latent_dim: int = 8
     encoder: str = "small"
     feature_dim: int = 128
+    decoder: str = "broadcast"
     beta: float = 1.0
     recon_sigma: float = 0.1
+    foreground_weight: float = 0.0
     epochs: int = 60
     batch_size: int = 120
     lr: float = 1e-3
@@ -52,7 +58,7 @@ class _VAENet(nn.Module):
         self.encoder = make_encoder(cfg.encoder, in_shape, cfg.feature_dim)
         self.mu = nn.Linear(cfg.feature_dim, cfg.latent_dim)
         self.logvar = nn.Linear(cfg.feature_dim, cfg.latent_dim)
-        self.decoder = ConvDecoder(cfg.latent_dim, in_shape)
+        self.decoder = make_decoder(cfg.decoder, cfg.latent_dim, in_shape)
 
     def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = torch.nn.functional.leaky_relu(self.encoder(x), 0.2)
@@ -96,11 +102,14 @@ class VAE:
         self.norm.check(images, "VAE images")
         self.net = net = _VAENet(cfg, self.norm.in_shape)
         x, target = self.norm.transform(images), images_to_unit(images)
+        background = target.median(dim=0).values
+        weight = 1.0 + cfg.foreground_weight * (target - background).abs().amax(1, keepdim=True)
 
         def loss(idx: torch.Tensor) -> torch.Tensor:
             mu, logvar = net.encode(x[idx])
             z = mu + torch.randn_like(mu) * (0.5 * logvar).exp()
-            rec = ((net.decoder(z) - target[idx]) ** 2).flatten(1).sum(1) * (0.5 / cfg.recon_sigma**2)
+            err = weight[idx] * (net.decoder(z) - target[idx]) ** 2
+            rec = err.flatten(1).sum(1) * (0.5 / cfg.recon_sigma**2)
             kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(1)
             return (rec + cfg.beta * kl).mean() / target[0].numel()
 

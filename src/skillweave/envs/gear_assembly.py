@@ -28,10 +28,10 @@ import gymnasium as gym
 import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-import mujoco  # noqa: E402
+import mujoco
 
-from skillweave.core.episode import STATE, image_key  # noqa: E402
-from skillweave.core.validation import InvalidInputError  # noqa: E402
+from skillweave.core.episode import STATE, image_key
+from skillweave.core.validation import InvalidInputError
 
 N_JOINTS = 7
 HOME_Q = np.array([0.0, 0.2, 0.0, -2.2, 0.0, 2.4, np.pi / 4])
@@ -71,7 +71,7 @@ class GearAssemblyConfig:
     cameras: tuple[str, ...] = CAMERAS
     control_hz: float = 20.0
     max_steps: int = 400
-    gear_spread: tuple[float, float] = (0.020, 0.010)
+    gear_spread: tuple[float, float] = (0.015, 0.010)
     peg_spread: tuple[float, float] = (0.03, 0.03)
     q0_noise: float = 0.03
     render: bool = True
@@ -150,6 +150,13 @@ def scene_xml() -> str:
     for b in root.iter("body"):
         if b.get("name", "").startswith(("robot0_", "gripper0_")):
             b.set("gravcomp", "1")
+    # A firm grip (≈ 35 N per finger on the hub, within the real Panda hand's 70 N; robosuite's 1000 N/m gives ≈ 12 N
+    # on the hub) so that the held gear does not pivot freely when it meets the peg. The fingers stay unsaturated
+    # springs, so closing still centres the hub along the closing axis.
+    for s in act.findall("position"):
+        if s.get("name", "").startswith("gripper0_"):
+            s.set("kp", "3000")
+            s.set("forcerange", "-70 70")
 
     visual = root.find("visual")
     if visual is None:
@@ -209,9 +216,9 @@ def scene_xml() -> str:
           "0.9 0.3 0.2 1", n=16)
     ET.SubElement(gear, "site", name="gear_centre", pos="0 0 0", size="0.002")
 
-    ET.SubElement(world, "camera", name="head", pos="0.36 0.0 1.12", xyaxes=_look_at([0.36, 0.0, 1.12], [-0.04, 0.0, 0.80]),
-                  fovy="60")
-    hand = root.find(".//body[@name='robot0_right_hand']")
+    head_pos = [0.36, 0.0, 1.12]
+    ET.SubElement(world, "camera", name="head", pos=" ".join(map(str, head_pos)),
+                  xyaxes=_look_at(head_pos, [-0.04, 0.0, 0.80]), fovy="60")
     # The wrist camera looks past the fingers at the gear and peg from the side (the pad axis is horizontal
     # in its image, so the grasp offset that matters for insertion is visible).
     eef = root.find(".//body[@name='gripper0_eef']")
@@ -230,7 +237,7 @@ class GearAssemblyEnv(gym.Env):
     Reward: 1 on success (gear seated on the peg), else 0. ``terminated`` on success.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(self, config: GearAssemblyConfig | None = None, render_mode: str | None = None, **kwargs: Any):
         cfg = config or GearAssemblyConfig(**kwargs)
@@ -245,7 +252,7 @@ class GearAssemblyEnv(gym.Env):
         self.render_mode = render_mode
         self.model = mujoco.MjModel.from_xml_string(scene_xml())
         self.data = mujoco.MjData(self.model)
-        self.n_substeps = int(round(1.0 / (cfg.control_hz * self.model.opt.timestep)))
+        self.n_substeps = round(1.0 / (cfg.control_hz * self.model.opt.timestep))
         m = self.model
         self.arm_qpos_idx = np.array([m.jnt_qposadr[m.joint(f"robot0_joint{i + 1}").id] for i in range(7)])
         self.arm_dof_idx = np.array([m.jnt_dofadr[m.joint(f"robot0_joint{i + 1}").id] for i in range(7)])
@@ -264,7 +271,8 @@ class GearAssemblyEnv(gym.Env):
         self.finger_geoms = self.pad_geoms | {m.geom(f"gripper0_finger{i}_collision").id for i in (1, 2)}
         self.robot_geoms = {
             g for g in range(m.ngeom)
-            if m.body(m.geom_bodyid[g]).name.startswith(("robot0_", "gripper0_")) and m.geom_contype[g] + m.geom_conaffinity[g] > 0
+            if m.body(m.geom_bodyid[g]).name.startswith(("robot0_", "gripper0_"))
+            and m.geom_contype[g] + m.geom_conaffinity[g] > 0
         }
         self.static_geoms = {m.geom(n).id for n in ("table_collision", "plate", "peg", "peg_tip")}
         self._renderer: mujoco.Renderer | None = None

@@ -1,6 +1,6 @@
 """A fast multi-stage pick-transport-insert task with image observations (NumPy rendering).
 
-A gripper (blue ring) must pick a block (red square), carry it across the workspace and insert it
+A gripper (blue square) must pick a block (red square), carry it across the workspace and insert it
 into a slot (green outline). The slot is offset from its nominal place by a random amount that only
 the image shows, so a skill that goes to the nominal slot rarely inserts the block; a closed-loop
 image policy is needed for the last stage. Workspace [0, 1]², y up.
@@ -120,11 +120,12 @@ class StageTaskEnv(gym.Env):
     def render(self) -> np.ndarray:
         px = 1.0 / self.config.image_size
         img = np.full((self.config.image_size, self.config.image_size, 3), 0.92)
-        ring = lambda c, h: np.clip(self._box(c, h) - self._box(c, h - 1.2 * px), 0, 1)  # noqa: E731
+        ring = lambda c, h: np.clip(self._box(c, h) - self._box(c, h - 2 * px), 0, 1)  # noqa: E731
+        # large, saturated shapes: the VAE latent must carry the gripper, block and slot positions
         layers = [
-            (ring(self.slot, 0.075), (0.1, 0.65, 0.2)),
-            (self._box(self.block, 0.045), (0.85, 0.15, 0.1)),
-            (ring(self.gripper, 0.065), (0.15, 0.25, 0.9)),
+            (ring(self.slot, 0.1), (0.1, 0.7, 0.2)),
+            (self._box(self.gripper, 0.08), (0.1, 0.2, 0.95)),
+            (self._box(self.block, 0.05), (0.95, 0.15, 0.1)),
         ]
         for mask, colour in layers:
             img = img * (1 - mask[..., None]) + mask[..., None] * np.asarray(colour)

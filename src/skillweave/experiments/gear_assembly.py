@@ -60,10 +60,12 @@ class Config:
     n_dyn_rollouts: int = 6
     heads: tuple[str, ...] = ("small", "resnet18", "resnet50")
     image_size: int = 64
-    cnn_epochs: int = 25
-    head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 6, "resnet50": 4})
-    vae_epochs: int = 20
-    vae_frame_stride: int = 2
+    cnn_epochs: dict[str, int] = field(default_factory=lambda: {"pick": 8, "move": 10, "insert": 25})
+    cnn_frame_stride: dict[str, int] = field(default_factory=lambda: {"pick": 2, "move": 1, "insert": 1})
+    head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 10, "resnet50": 6})
+    resnet_width: int = 16
+    vae_epochs: int = 10
+    vae_frame_stride: int = 4
     gse_epochs: int = 150
     latent_dim: int = 8
     horizon: int = 10
@@ -80,6 +82,45 @@ class Config:
         d = dataclasses.asdict(self)
         d.pop("trials")
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def usable_heads(cfg: Config) -> tuple[str, ...]:
+    """The Table 1 heads that fit the budget: deep heads need a narrow width, which needs
+    ``NeuralPolicyConfig.encoder_kwargs``; at the default width 64 one epoch of ResNet-18 / -50 on the
+    1.3k insert frames takes ≈ 280 s / ≈ 1170 s on one core (measured), far beyond the budget."""
+    from skillweave.skills.neural import NeuralPolicyConfig
+
+    narrow = "encoder_kwargs" in {f.name for f in dataclasses.fields(NeuralPolicyConfig)}
+    return tuple(h for h in cfg.heads if h == "small" or narrow)
+
+
+def _h(*parts: Any) -> str:
+    return hashlib.sha1(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:10]
+
+
+def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
+    """Where each trained artifact is cached: ``root/<name>-<hash of the settings that shape it>``.
+
+    A hash covers the artifact's own settings and the hashes of its inputs, so changing e.g. the CNN
+    epochs retrains the CNNs and what was learned from their rollouts, but reuses demonstrations and VAEs.
+    """
+    demo = _h("demos-v2", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0)
+    vae = _h(demo, cfg.latent_dim, cfg.vae_epochs, cfg.vae_frame_stride)
+    cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
+                       cfg.cnn_frame_stride.get(t, 1))
+           for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
+    dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0)
+    dyn = _h(vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
+             cfg.horizon, cfg.dyn_seed0)
+    gse = _h(vae, demo, cfg.gse_epochs)
+    p = {"demos": root / f"demos-{demo}.npz"}
+    p.update({f"vae_{c}": root / f"vae_{c}-{vae}" for c in ("head", "wrist")})
+    p.update({f"cnn_{t}_{hd}": root / f"cnn_{t}_{hd}-{v}" for (t, hd), v in cnn.items()})
+    p.update({f"dmp_{t}": root / f"dmp_{t}-{dmp}" for t in TASKS})
+    p["dynamics"] = root / f"dynamics-{dyn}.safetensors"
+    p["dynamics_stats"] = root / f"dynamics-{dyn}.json"
+    p.update({n: root / f"{n}-{gse}" for n in ("gse", "gse_head", "gse_wrist")})
+    return p
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
@@ -173,7 +214,7 @@ def _mp_reference_cell(seed: int, cfg: Config) -> dict[str, Any]:
     for task in TASKS:
         try:
             out[task] = mp_reference(kin, task, obs, scfg)
-        except Exception:  # noqa: BLE001 - a failed reference is skipped
+        except Exception:
             return out
         sk = MPSkill(f"mp_{task}", task, kin, scfg)
         obs, *_ = run_activation(sk, env, obs, rng, 300)
@@ -231,7 +272,8 @@ class RolloutDynamics:
 
 
 def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str, Any]:
-    key = f"models:{models}:{heads}"
+    P = model_paths(cfg, Path(models))
+    key = f"models:{models}:{heads}:{P['dynamics'].name}:{P['gse'].name}:{P['gse'].exists()}:{P['dynamics'].exists()}"
     if key in _CACHE:
         return _CACHE[key]
     from safetensors.numpy import load_file
@@ -242,14 +284,14 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
     from skillweave.skills.neural import NeuralPolicy
 
     m: dict[str, Any] = {
-        "encoder": GearStateEncoder(VAE.load(models / "vae_head"), VAE.load(models / "vae_wrist")),
-        "cnn": {t: NeuralPolicy.load(models / f"cnn_{t}_small") for t in TASKS},
-        "cnn_heads": {h: NeuralPolicy.load(models / f"cnn_insert_{h}") for h in heads if (models / f"cnn_insert_{h}").exists()},
-        "dmp": {t: DMPModel.load(models / f"dmp_{t}") for t in TASKS},
+        "encoder": GearStateEncoder(VAE.load(P["vae_head"]), VAE.load(P["vae_wrist"])),
+        "cnn": {t: NeuralPolicy.load(P[f"cnn_{t}_small"]) for t in TASKS},
+        "cnn_heads": {h: NeuralPolicy.load(P[f"cnn_insert_{h}"]) for h in heads if P[f"cnn_insert_{h}"].exists()},
+        "dmp": {t: DMPModel.load(P[f"dmp_{t}"]) for t in TASKS},
     }
-    if (models / "gse").exists():
-        m["gse"] = GoalScoreEstimator.load(models / "gse")
-    dyn = models / "dynamics.safetensors"
+    if P["gse"].exists():
+        m["gse"] = GoalScoreEstimator.load(P["gse"])
+    dyn = P["dynamics"]
     if dyn.exists():
         arr = load_file(str(dyn))
         names = {k.rsplit(".", 1)[0] for k in arr}
@@ -351,7 +393,7 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
             if not sk.can_start(obs):
                 status.append(f"{t}: not applicable")
                 break
-            obs, _, term, _, _ = run_activation(sk, env, obs, rng, 200)
+            obs, *_ = run_activation(sk, env, obs, rng, 200)
             seq.append(sk.name)
             status.append(sk.result().status.value)
         out.update(success=bool(env.inserted()), sequence=seq, status=status)
@@ -394,10 +436,12 @@ class _FrameRecorder:
 
 
 # -- training -------------------------------------------------------------------------------------------
-def _episodes(demos: list[dict[str, Any]], phase: str | None) -> list[Episode]:
+def _episodes(demos: list[dict[str, Any]], phase: str | None, stride: int = 1) -> list[Episode]:
+    """The frames of each demonstration in ``phase`` (every ``stride``-th one) as episodes."""
     eps = []
     for d in demos:
         sel = np.ones(len(d[STATE]), bool) if phase is None else d["phase"] == phase
+        sel &= np.arange(len(sel)) % stride == 0
         if sel.sum() < 2:
             continue
         eps.append(Episode({k: d[k][sel] for k in (HEAD, WRIST, STATE, DELTA)}, {"seed": d["seed"]}))
@@ -414,8 +458,9 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
 
     torch.set_num_threads(cfg.torch_threads)
     models.mkdir(parents=True, exist_ok=True)
+    P = model_paths(cfg, models)
     t0 = time.perf_counter()
-    demo_file = models / "demos.npz"
+    demo_file = P["demos"]
     if demo_file.exists():
         z = np.load(demo_file, allow_pickle=False)
         n = int(z["n"])
@@ -423,7 +468,8 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     else:
         seeds = [cfg.demo_seed0 + i for i in range(cfg.n_demos)] + [cfg.gse_seed0 + i for i in range(cfg.n_gse_demos)]
         demos = run_cells(_demo_cell, [{"seed": s, "cfg": cfg} for s in seeds], backend, desc="demonstrations")
-        np.savez(demo_file, n=len(demos), **{f"{i}/{k}": np.asarray(v) for i, d in enumerate(demos) for k, v in d.items()})
+        flat = {f"{i}/{k}": np.asarray(v) for i, d in enumerate(demos) for k, v in d.items()}
+        np.savez(demo_file, n=len(demos), **flat)
     bc, gse_demos = demos[: cfg.n_demos], demos[cfg.n_demos :]
     log["demos"] = {"n": len(bc), "success": float(np.mean([bool(d["success"]) for d in bc])),
                     "gse_success": float(np.mean([bool(d["success"]) for d in gse_demos])),
@@ -432,7 +478,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
 
     t0 = time.perf_counter()
     for cam, key in (("head", HEAD), ("wrist", WRIST)):
-        d = models / f"vae_{cam}"
+        d = P[f"vae_{cam}"]
         if not d.exists():
             imgs = np.concatenate([x[key] for x in demos])[:: cfg.vae_frame_stride]
             vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5))
@@ -441,22 +487,23 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     log["durations"]["vae_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    jobs = [(t, "small") for t in TASKS] + [("insert", h) for h in cfg.heads if h != "small"]
+    jobs = [(t, "small") for t in TASKS] + [("insert", h) for h in usable_heads(cfg) if h != "small"]
     for task, head in jobs:
-        d = models / f"cnn_{task}_{head}"
+        d = P[f"cnn_{task}_{head}"]
         if d.exists():
             continue
-        eps = _episodes(bc, task)
-        epochs = cfg.cnn_epochs if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs)
+        eps = _episodes(bc, task, cfg.cnn_frame_stride.get(task, 1))
+        epochs = cfg.cnn_epochs[task] if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs[task])
+        extra = {"encoder_kwargs": {"width": cfg.resnet_width}} if head != "small" else {}
         pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
                                               state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
-                                              latent_dim=16, vae_weight=0.5))
+                                              latent_dim=16, vae_weight=0.5, **extra))
         pol.fit(eps, progress=backend.progress)
         pol.save(d)
     log["durations"]["cnn_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    if not all((models / f"dmp_{t}").exists() for t in TASKS):
+    if not all(P[f"dmp_{t}"].exists() for t in TASKS):
         refs = run_cells(_mp_reference_cell, [{"seed": cfg.dmp_seed0 + i, "cfg": cfg} for i in range(cfg.n_dmp_refs)],
                          backend, desc="MP references for DMPs")
         for t in TASKS:
@@ -464,13 +511,13 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
             T = int(np.median([len(x) for x in trajs]))
             dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=15))
             dmp.fit(trajs)
-            dmp.save(models / f"dmp_{t}")
+            dmp.save(P[f"dmp_{t}"])
     log["durations"]["dmp_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     m = _load_models(models, cfg, cfg.heads)
     enc: GearStateEncoder = m["encoder"]
-    dyn_file = models / "dynamics.safetensors"
+    dyn_file = P["dynamics"]
     if not dyn_file.exists():
         from safetensors.numpy import save_file
 
@@ -483,15 +530,16 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
             for t in TASKS:
                 rs = [r for r in rolls if r["method"] == meth and r["task"] == t and "frames_head" in r]
                 lat = [enc.encode_frames(r["frames_head"], r["frames_wrist"]) for r in rs]
-                stats[f"{meth}_{t}"] = {"rollouts": len(rs), "success": float(np.mean([r["success"] for r in rs])) if rs else 0.0}
+                ok = float(np.mean([r["success"] for r in rs])) if rs else 0.0
+                stats[f"{meth}_{t}"] = {"rollouts": len(rs), "success": ok}
                 if not lat:  # no usable rollout: predict no change (the skill is then never preferred)
                     lat = [np.zeros((2, 2 * cfg.latent_dim))]
                 for k, v in RolloutDynamics.from_rollouts(lat, cfg.horizon).arrays().items():
                     arrays[f"{meth}_{t}.{k}"] = v.astype(np.float64)
         save_file(arrays, str(dyn_file))
-        (models / "dynamics_rollouts.json").write_text(json.dumps(stats, indent=2))
+        P["dynamics_stats"].write_text(json.dumps(stats, indent=2))
         _CACHE.clear()
-    log["dynamics_rollouts"] = json.loads((models / "dynamics_rollouts.json").read_text())
+    log["dynamics_rollouts"] = json.loads(P["dynamics_stats"].read_text())
     log["durations"]["dynamics_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -500,7 +548,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     gse_eps = [Episode({"latent": enc.encode_frames(d[HEAD], d[WRIST])}) for d in gse_demos]
     for name, sl in (("gse", slice(None)), ("gse_head", slice(0, cfg.latent_dim)),
                      ("gse_wrist", slice(cfg.latent_dim, None))):
-        d = models / name
+        d = P[name]
         if d.exists():
             continue
         eps = [Episode({"latent": e["latent"][:, sl]}) for e in gse_eps]
@@ -516,9 +564,8 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     cfg = config
     out_dir = Path(out_dir)
-    models = out_dir / "models" / cfg.model_key()
-    (models.parent).mkdir(parents=True, exist_ok=True)
-    (models.parent / f"{cfg.model_key()}.config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
+    models = out_dir / "models"
+    models.mkdir(parents=True, exist_ok=True)
     log: dict[str, Any] = {"durations": {}}
     t_all = time.perf_counter()
     _train(cfg, models, backend, log)
@@ -531,9 +578,11 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             cells += [{"kind": "subtask", "method": meth, "task": t, "seed": s} for s in seeds]
         cells += [{"kind": "full", "method": meth, "task": "full", "seed": s} for s in seeds]
     cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "record": s == 0} for s in seeds]
-    for h in cfg.heads[1:]:
+    heads = usable_heads(cfg)
+    for h in heads[1:]:
         cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h} for s in seeds]
-        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "insert_head": h} for s in seeds]
+        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "insert_head": h}
+                  for s in seeds]
     for c in cells:
         c.update(models=str(models), cfg=cfg)
     res = run_cells(_trial_cell, cells, backend, desc="evaluation trials")
@@ -552,10 +601,15 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     table2["composed"] = {"full": frac(comp)}
     for t in TASKS:  # a composed run succeeds at a sub-task when it gets past it
         table2["composed"][t] = frac([{"success": r["success"] or _reached(r, t)} for r in comp])
-    table1 = {}
+    table1: dict[str, Any] = {}
     for h in cfg.heads:
+        if h not in heads:
+            table1[h] = {"insert": None, "full": None,
+                         "skipped": "needs NeuralPolicyConfig.encoder_kwargs (narrow ResNet) to fit the budget"}
+            continue
         rows = [r for r in res if r["insert_head"] == h]
-        table1[h] = {"insert": frac([r for r in rows if r["kind"] == "subtask" and r["method"] == "CNN" and r["task"] == "insert"]),
+        ins = [r for r in rows if r["kind"] == "subtask" and r["method"] == "CNN" and r["task"] == "insert"]
+        table1[h] = {"insert": frac(ins),
                      "full": frac([r for r in rows if r["kind"] == "composed"])}
     violations = {f"{r['method']}_{r['task']}": r.get("message", "") for r in main
                   if r.get("status") == "violation"}
@@ -601,8 +655,9 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
 
     m = _load_models(models, cfg, cfg.heads)
     lat = m["encoder"].encode_frames(rec["frames_head"], rec["frames_wrist"])
-    traces = {"head": GoalScoreEstimator.load(models / "gse_head").score(lat[:, : cfg.latent_dim]),
-              "wrist": GoalScoreEstimator.load(models / "gse_wrist").score(lat[:, cfg.latent_dim :]),
+    P = model_paths(cfg, models)
+    traces = {"head": GoalScoreEstimator.load(P["gse_head"]).score(lat[:, : cfg.latent_dim]),
+              "wrist": GoalScoreEstimator.load(P["gse_wrist"]).score(lat[:, cfg.latent_dim :]),
               "both": m["gse"].score(lat)}
     fig, ax = plt.subplots(figsize=(7, 3))
     for k, v in traces.items():

@@ -29,7 +29,9 @@ from skillweave.compose import Composer, ComposerConfig, plot_trace, run_activat
 from skillweave.core.episode import Episode
 from skillweave.core.results import write_results
 from skillweave.core.skill import Skill
-from skillweave.dynamics import VAE, DynamicsTrainConfig, MLPDynamics, VAEConfig, VAEStateEncoder, nstep_errors
+from skillweave.data import save_episodes
+from skillweave.dynamics import VAE, DynamicsTrainConfig, MLPDynamics, VAEConfig, VAEStateEncoder
+from skillweave.dynamics.inspect import dynamics_error, plot_predictions
 from skillweave.envs.stage_task import (
     IMAGE_KEY,
     NOMINAL_SLOT,
@@ -39,7 +41,8 @@ from skillweave.envs.stage_task import (
     StageTaskEnv,
     demonstrate,
 )
-from skillweave.scoring import GoalScoreEstimator, GSEConfig, coverage, mixture_nll, spearman
+from skillweave.scoring import GoalScoreEstimator, GSEConfig, spearman
+from skillweave.scoring.inspect import gse_metrics, plot_gse_traces
 from skillweave.skills.dmp import DMPConfig, DMPModel, DMPSkill
 from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig, NeuralSkill
 from skillweave.skills.planner import WaypointPlannerSkill
@@ -56,14 +59,14 @@ class RandomWalkLearnedConfig:
     """Random walk with learned models: dynamics fitted from each controller's rollouts, GSE from demos."""
 
     n_states: int = 19
-    rollouts_per_skill: int = 150
+    rollouts_per_skill: int = 100
     n_demos: int = 5
     demo_right_prob: float = 0.8
     seeds: int = 100
     horizon: int = 10
     n_samples: int = 16
     oracle_noise: float = 0.2
-    dynamics_epochs: int = 150
+    dynamics_epochs: int = 80
 
 
 @dataclass(frozen=True)
@@ -73,23 +76,25 @@ class Config:
     seeds: int = 200
     n_train_demos: int = 5
     n_heldout_demos: int = 5
-    n_bc_demos: int = 300
+    n_bc_demos: int = 200
     n_dmp_demos: int = 20
     rollouts_per_skill: int = 40
     heldout_rollout_fraction: float = 0.2
-    vae_max_frames: int = 1600
+    vae_max_frames: int = 1000
     dynamics_stride: int = 3
     nstep: int = 5
     env: StageTaskConfig = field(default_factory=StageTaskConfig)
-    vae: VAEConfig = field(default_factory=lambda: VAEConfig(latent_dim=8, feature_dim=64, epochs=25, beta=0.5))
-    gse: GSEConfig = field(default_factory=lambda: GSEConfig(feature_keys=(LATENT_KEY,), epochs=200))
+    vae: VAEConfig = field(default_factory=lambda: VAEConfig(
+        latent_dim=8, feature_dim=64, epochs=30, beta=0.1, recon_sigma=0.05, foreground_weight=10.0,
+        batch_size=32, decoder="conv"))
+    gse: GSEConfig = field(default_factory=lambda: GSEConfig(feature_keys=(LATENT_KEY,), epochs=200, input_noise=0.2))
     gse_image: GSEConfig = field(
-        default_factory=lambda: GSEConfig(feature_keys=(IMAGE_KEY,), epochs=200, patience=15, val_fraction=0.15)
+        default_factory=lambda: GSEConfig(feature_keys=(IMAGE_KEY,), epochs=100, patience=10, val_fraction=0.15)
     )
     policy: NeuralPolicyConfig = field(
-        default_factory=lambda: NeuralPolicyConfig(image_key=IMAGE_KEY, epochs=25, latent_dim=16)
+        default_factory=lambda: NeuralPolicyConfig(image_key=IMAGE_KEY, epochs=20, latent_dim=16, batch_size=64)
     )
-    dynamics: DynamicsTrainConfig = field(default_factory=lambda: DynamicsTrainConfig(epochs=150))
+    dynamics: DynamicsTrainConfig = field(default_factory=lambda: DynamicsTrainConfig(epochs=100))
     dynamics_hidden: int = 64
     dynamics_mixtures: int = 1
     composer: ComposerConfig = field(
@@ -100,7 +105,7 @@ class Config:
     insert_domain: float = 0.2
     seeds_per_cell: int = 25
     random_walk: RandomWalkLearnedConfig = field(default_factory=RandomWalkLearnedConfig)
-    torch_threads: int = 2
+    torch_threads: int = 1
     data_seed: int = 0
     quick: bool = False
 
@@ -128,8 +133,10 @@ def _to_velocity(speed: float):
     return to_env
 
 
-def build_skills(models: Path, cfg: Config, with_dynamics: bool = True) -> list[Skill]:
-    """The library: planner (reach), DMP (transport), CNN (insert) and two distractors (retreat, hover)."""
+def build_skills(models: Path, cfg: Config, with_dynamics: bool = True, hover_anywhere: bool = False) -> list[Skill]:
+    """The library: planner (reach), DMP (transport), CNN (insert) and two distractors: a DMP that carries
+    the block back (retreat) and a planner that parks it top right (hover; with ``hover_anywhere`` it may
+    also start without the block — an ablation where the GSE's extrapolation lures the composer)."""
     v = cfg.env.max_speed
     to_env = _to_velocity(v)
     dyn = {n: MLPDynamics.load(models / "dynamics" / n) if with_dynamics else None for n in SKILL_NAMES}
@@ -146,7 +153,7 @@ def build_skills(models: Path, cfg: Config, with_dynamics: bool = True) -> list[
         DMPSkill("dmp_retreat", DMPModel.load(models / "dmp_retreat"), dims=[0, 1], to_env=to_env,
                  can_start=_held, dynamics=dyn["dmp_retreat"]),
         WaypointPlannerSkill("planner_hover", 2, lambda s: HOVER_POINT, v, dims=[0, 1], to_env=to_env,
-                             dynamics=dyn["planner_hover"]),
+                             can_start=None if hover_anywhere else _held, dynamics=dyn["planner_hover"]),
     ]
 
 
@@ -247,15 +254,6 @@ def _transitions(seqs: list[np.ndarray], stride: int) -> tuple[np.ndarray, np.nd
     return np.concatenate(s), np.concatenate(s1), np.concatenate(idx)
 
 
-def _strided(seqs: list[np.ndarray], stride: int, pad: int) -> list[np.ndarray]:
-    """Sub-sequences at the dynamics step, padded with the final state (the skill has ended)."""
-    out = []
-    for z in seqs:
-        zp = np.concatenate([z, np.repeat(z[-1:], pad * stride, axis=0)])
-        out += [zp[o::stride] for o in range(stride)]
-    return out
-
-
 # -- training ----------------------------------------------------------------------------------------------
 def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
     """Collect data and train every learned model; checkpoints go to ``models``; returns eval data."""
@@ -264,6 +262,7 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
     t0 = time.perf_counter()
     train_demos = _demos(cfg, rng, cfg.n_train_demos, 10_000)
     held_demos = _demos(cfg, rng, cfg.n_heldout_demos, 20_000)
+    save_episodes(models.parent / "data" / "heldout_demos", held_demos)
     bc = _bc_episodes(cfg, rng)
     trajs = _dmp_trajectories(cfg, rng)
     log["data_s"] = time.perf_counter() - t0
@@ -301,11 +300,13 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
         m.fit(s, s1, cfg.dynamics)
         m.save(models / "dynamics" / name)
         dyn_eval[name] = {"held_latents": held_z, "held_images": seqs[:n_held]}
+        save_episodes(models.parent / "data" / "rollouts" / name,
+                      [Episode({IMAGE_KEY: im}, {"skill": name}) for im in seqs[:n_held]])
     log["dynamics_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
     lat = [Episode({LATENT_KEY: vae.encode(e[IMAGE_KEY])}) for e in train_demos]
-    held_lat = [Episode({LATENT_KEY: vae.encode(e[IMAGE_KEY])}) for e in held_demos]
+    held_lat = [Episode({LATENT_KEY: vae.encode(e[IMAGE_KEY])}, e.metadata) for e in held_demos]
     gse = GoalScoreEstimator(cfg.gse)
     rep = gse.fit(lat)
     gse.save(models / "gse")
@@ -323,26 +324,12 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
 
 
 # -- evaluation --------------------------------------------------------------------------------------------
-def _gse_metrics(gse: GoalScoreEstimator, episodes: list[Episode], key: str) -> dict[str, Any]:
-    x = np.concatenate([e[key] for e in episodes])
-    y = np.concatenate([e.progress() for e in episodes])
-    dist = gse.distribution(x)
-    pred = np.clip(dist.mean(), 0, 1)
-    per_demo, i = [], 0
-    for e in episodes:
-        per_demo.append(spearman(pred[i : i + len(e)], y[i : i + len(e)]))
-        i += len(e)
-    return {"spearman_heldout": spearman(pred, y), "spearman_per_demo": per_demo,
-            "coverage_90": coverage(dist, y, 0.9), "nll_heldout": mixture_nll(dist, y),
-            "mae_heldout": float(np.abs(pred - y).mean()), "n_frames": len(y)}
-
-
 def eval_cell(models: str, seeds: list[int], mode: str, cfg: Config) -> list[dict[str, Any]]:
     """Run composed episodes; ``mode`` is ``"composed"``, a skill name, or ``"a+b"`` for a sub-library."""
     torch.set_num_threads(1)
     m = Path(models)
-    skills = build_skills(m, cfg)
-    if mode != "composed":
+    skills = build_skills(m, cfg, hover_anywhere=mode == "composed_hover_anywhere")
+    if not mode.startswith("composed"):
         names = mode.split("+")
         skills = [s for s in skills if s.name in names]
     vae = VAE.load(m / "vae")
@@ -368,9 +355,8 @@ def _success(rows: list[dict[str, Any]]) -> dict[str, Any]:
 def _dynamics_metrics(models: Path, dyn_eval: dict[str, Any], cfg: Config) -> dict[str, Any]:
     per, learned, copy = {}, [], []
     for name, d in dyn_eval.items():
-        m = MLPDynamics.load(models / "dynamics" / name)
-        seqs = _strided(d["held_latents"], cfg.dynamics_stride, cfg.nstep)
-        e = nstep_errors(m, seqs, cfg.nstep, 16, np.random.default_rng(1))
+        e = dynamics_error(MLPDynamics.load(models / "dynamics" / name), d["held_latents"], cfg.dynamics_stride,
+                           cfg.nstep, seed=1)
         per[name] = e
         learned.append(e["learned"])
         copy.append(e["copy_last"])
@@ -389,18 +375,19 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     durations: dict[str, Any] = {}
     ev = train_models(cfg, models, durations)
 
-    gse = _gse_metrics(ev["gse"], ev["held_latent"], LATENT_KEY)
-    gse_img = _gse_metrics(ev["gse_image"], [Episode({IMAGE_KEY: e[IMAGE_KEY]}) for e in ev["held_demos"]],
-                           IMAGE_KEY)
-    uni = _gse_metrics(ev["unimodal"], ev["held_latent"], LATENT_KEY)
+    gse = gse_metrics(ev["gse"], ev["held_latent"])
+    gse_img = gse_metrics(ev["gse_image"], ev["held_demos"])
+    uni = gse_metrics(ev["unimodal"], ev["held_latent"])
     dyn = _dynamics_metrics(models, ev["dynamics"], cfg)
-    _plot_gse(ev["gse"], ev["held_latent"], out_dir / f"{NAME}-gse.png")
-    _plot_dynamics(models, ev["vae"], ev["dynamics"], cfg, out_dir / f"{NAME}-dynamics.png")
+    plot_gse_traces(ev["gse"], ev["held_latent"], out_dir / f"{NAME}-gse.png")
+    dyn_models = {n: MLPDynamics.load(models / "dynamics" / n) for n in ev["dynamics"]}
+    plot_predictions(ev["vae"], dyn_models, {n: d["held_images"][0] for n, d in ev["dynamics"].items()},
+                     cfg.dynamics_stride, cfg.nstep, out_dir / f"{NAME}-dynamics.png")
 
     t0 = time.perf_counter()
     seeds = [100_000 + i for i in range(cfg.seeds)]
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
-    modes = ["composed", *SKILL_NAMES, "planner_reach+dmp_transport"]
+    modes = ["composed", "composed_hover_anywhere", *SKILL_NAMES, "planner_reach+dmp_transport"]
     cells = [{"models": str(models), "seeds": c, "mode": mode, "cfg": cfg} for mode in modes for c in chunks]
     res = run_cells(eval_cell, cells, backend, desc=NAME)
     by_mode: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
@@ -429,6 +416,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         "composed": composed,
         "single_skill": {n: _success(by_mode[n]) for n in SKILL_NAMES},
         "baselines": {"planner_dmp_sequence": _success(by_mode["planner_reach+dmp_transport"])},
+        "ablations": {"hover_anywhere": {**_success(by_mode["composed_hover_anywhere"]),
+                                         "sequences": _top_sequences(by_mode["composed_hover_anywhere"])}},
         "random_walk": rw,
         "training": durations,
         "targets": {
@@ -472,7 +461,8 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
             seq = np.concatenate([seq, seq[-1:]])  # one "stay" per activation: the per-step termination hazard
             s.append(seq[:-1])
             s1.append(seq[1:])
-        m = MLPDynamics(1, 32, n_mixtures=3, seed=seed)
+        # K=1: an MDN over the {0, +1} steps fell into a broad single-mode optimum in short training
+        m = MLPDynamics(1, 32, n_mixtures=1, seed=seed)
         m.fit(np.concatenate(s)[:, None], np.concatenate(s1)[:, None],
               DynamicsTrainConfig(epochs=cfg.dynamics_epochs, seed=seed))
         learned[skill.name] = m
@@ -513,64 +503,6 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
             lambda k: ProgressOracle(1, n + 1, noise=cfg.oracle_noise, rng=np.random.default_rng([k, 1])),
             None, cfg.oracle_noise),
     }
-
-
-# -- figures -----------------------------------------------------------------------------------------------
-def _plot_gse(gse: GoalScoreEstimator, episodes: list[Episode], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from skillweave.scoring import mixture_interval
-
-    fig, axes = plt.subplots(1, len(episodes), figsize=(3 * len(episodes), 2.8), squeeze=False)
-    for ax, e in zip(axes[0], episodes):
-        dist = gse.distribution(e[LATENT_KEY])
-        lo, hi = mixture_interval(dist, 0.9)
-        t = np.arange(len(e))
-        ax.fill_between(t, np.clip(lo, 0, 1), np.clip(hi, 0, 1), alpha=0.3, label="90% interval")
-        ax.plot(t, np.clip(dist.mean(), 0, 1), label="GSE mean")
-        ax.plot(t, e.progress(), "k--", label="t/(T-1)")
-        ax.set_xlabel("frame")
-        ax.set_ylim(-0.05, 1.05)
-    axes[0][0].set_ylabel("progress")
-    axes[0][0].legend(fontsize=7)
-    fig.suptitle("Goal Score Estimator on held-out demonstrations")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def _plot_dynamics(models: Path, vae: VAE, dyn_eval: dict[str, Any], cfg: Config, path: Path) -> None:
-    """Rows per skill: real frames every ``stride`` steps, then the decoded predicted futures below."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n, k = cfg.nstep, cfg.dynamics_stride
-    names = list(dyn_eval)
-    fig, axes = plt.subplots(2 * len(names), n + 1, figsize=(1.3 * (n + 1), 2.6 * len(names)), squeeze=False)
-    for r, name in enumerate(names):
-        m = MLPDynamics.load(models / "dynamics" / name)
-        imgs = dyn_eval[name]["held_images"][0]
-        imgs = np.concatenate([imgs, np.repeat(imgs[-1:], n * k, axis=0)])
-        z0 = vae.encode(imgs[:1])
-        pred = m.sample(z0, n, 16, np.random.default_rng(0))[0].mean(0)  # (n, d)
-        dec = vae.decode(pred)
-        for j in range(n + 1):
-            axes[2 * r][j].imshow(imgs[j * k])
-            axes[2 * r + 1][j].imshow(vae.decode(z0)[0] if j == 0 else dec[j - 1])
-            for a in (axes[2 * r][j], axes[2 * r + 1][j]):
-                a.set_xticks([])
-                a.set_yticks([])
-        axes[2 * r][0].set_ylabel(f"{name}\nreal", fontsize=7)
-        axes[2 * r + 1][0].set_ylabel("predicted", fontsize=7)
-    fig.suptitle(f"decoded n-step predictions (1 step = {k} env steps)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def demo_section(out_dir: Path) -> dict[str, Any]:

@@ -10,6 +10,7 @@ Each cell (strategy, seed) runs Algorithm 1 with the noisy expert for ``n_demos`
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -18,11 +19,12 @@ from typing import Any
 import numpy as np
 
 from skillweave.core.results import write_results
+from skillweave.core.validation import InvalidInputError
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
-from skillweave.interact.demonstrators import ExpertDemonstrator
+from skillweave.interact.demonstrators import Demonstrator, ExpertDemonstrator, KeyboardDemonstrator, SimulatedKeys
 from skillweave.interact.interventions import InterventionConfig, Strategy, attractor_step, limit_norm
 from skillweave.interact.lfii import LfiiConfig, StateMaps, run_lfii
-from skillweave.interact.nodes import NodeConfig, NodeGraph, NodeSet, best_iou, disc_iou
+from skillweave.interact.nodes import NodeConfig, NodeGraph, NodeSet, best_iou
 from skillweave.interact.policy import GPPolicy, GPPolicyConfig
 from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
 from skillweave.sweep import SweepBackend, run_cells
@@ -47,37 +49,39 @@ THESIS_TABLE9 = {
 class Config:
     """Args:
     seeds: independent repetitions per strategy.
+    seed_offset: first seed (M, e_r, gain were chosen on seeds 0–7; reported runs use fresh seeds).
     strategies: intervention strategies compared.
     lfii: Algorithm 1 settings (n_demos = 12 as in Tables 8–9).
-    phase_scale: the visited count enters the policy input multiplied by this; with lengthscale 1 the
-        RBF correlation between different phases is exp(−scale²/2) ≈ 0, i.e. one GP per task phase.
     eval_starts: starts per region for Table 8.
     eval_horizon: steps allowed to reach the region's target (1.5× the expert's steps from the farthest start).
     salience_seeds: seeds (from the first) on which salience is evaluated.
     n_candidates: option 1 interventions searched per seed (thesis 1e5).
     qa_samples: option 2 samples per node.
+    demonstrator: ``"expert"`` (Π: heading noise 0.1 rad, step 0.1) or ``"keyboard"`` (8 directions).
     grid_step: resolution of the gridded policy used for the option-1 rollouts.
     rollout_horizon: steps of an option-1 rollout.
     """
 
     seeds: int = 10
+    seed_offset: int = 1000
     strategies: tuple[str, ...] = STRATEGIES
     lfii: LfiiConfig = field(
         default_factory=lambda: LfiiConfig(
             n_initial=2,
             n_demos=12,
             max_steps=400,
-            intervention=InterventionConfig(window=10, threshold=0.02, magnitude=1.0, gain=0.25),
-            policy=GPPolicyConfig(lengthscale=1.0),
+            intervention=InterventionConfig(window=10, threshold=0.02, magnitude=1.5, gain=0.25),
+            # Input (x, y, n_visited): RBF(lengthscale 1) on the location × δ on the visited count.
+            policy=GPPolicyConfig(lengthscale=1.0, context_dims=1),
             nodes=NodeConfig(stride=3),
         )
     )
-    phase_scale: float = 10.0
     eval_starts: int = 100
     eval_horizon: int = 60
     salience_seeds: int = 3
     n_candidates: int = 100_000
     qa_samples: int = 20
+    demonstrator: str = "expert"
     grid_step: float = 0.1
     rollout_horizon: int = 250
 
@@ -88,24 +92,40 @@ def make_config(quick: bool, seeds: int | None) -> Config:
     return replace(cfg, seeds=seeds) if seeds is not None else cfg
 
 
-def _maps(phase_scale: float) -> StateMaps:
-    return StateMaps(
-        policy_input=lambda o: np.column_stack([o[:, 0], o[:, 1], phase_scale * o[:, 2]]),
-        node_state=lambda o: o[:, :2],
-    )
+def _policy_input(obs: np.ndarray) -> np.ndarray:
+    """(x, y, n_visited): location alone is ambiguous at a target (arriving vs leaving)."""
+    return obs[:, :3]
+
+
+def _node_state(obs: np.ndarray) -> np.ndarray:
+    """Nodes live in location space, where the regions of interest are."""
+    return obs[:, :2]
+
+
+MAPS = StateMaps(policy_input=_policy_input, node_state=_node_state)
 
 
 def evaluate_regions(
-    policy: GPPolicy, task: NavigationTask, phase_scale: float, n: int, horizon: int, rng: np.random.Generator
+    policy: GPPolicy,
+    task: NavigationTask,
+    n: int,
+    horizon: int,
+    rng: np.random.Generator,
+    y_range: tuple[float, float] | None = None,
 ) -> list[float]:
-    """Table 8: fraction of uniform starts in each region whose rollout reaches that region's target."""
+    """Table 8: fraction of uniform starts in each region whose rollout reaches that region's target.
+
+    Starts: x uniform between target k−1 (or the start line) and target k, y uniform in ``y_range``
+    (default: the start distribution's ±π/2).
+    """
+    y_range = y_range or task.start_y_range
     out = []
     for k in range(task.n_targets):
         lo, hi = task.region_x(k)
-        pos = np.column_stack([rng.uniform(lo, hi, n), rng.uniform(*task.start_y_range, n)])
+        pos = np.column_stack([rng.uniform(lo, hi, n), rng.uniform(*y_range, n)])
         phase = np.full(n, k)
         for _ in range(horizon):
-            a = policy.predict(np.column_stack([pos, phase_scale * phase]))
+            a = policy.predict(np.column_stack([pos, phase]))
             pos = task.clip(pos + a)
             phase = np.minimum(task.advance(pos, phase), k + 1)
         out.append(float((phase > k).mean()))
@@ -115,7 +135,7 @@ def evaluate_regions(
 class GridPolicy:
     """π tabulated on a grid per task phase and bilinearly interpolated (cheap for 1e5 parallel rollouts)."""
 
-    def __init__(self, policy: GPPolicy, task: NavigationTask, phase_scale: float, step: float):
+    def __init__(self, policy: GPPolicy, task: NavigationTask, step: float):
         (xl, xh), (yl, yh) = task.bounds
         # π is ~0 beyond |y| = 2.5 (no data; RBF mean reverts), so the grid stops a little past it.
         yl, yh = max(yl, -3.0), min(yh, 3.0)
@@ -126,7 +146,7 @@ class GridPolicy:
         flat = np.column_stack([gx.ravel(), gy.ravel()])
         tables = []
         for k in range(task.n_targets):
-            a = policy.predict(np.column_stack([flat, np.full(len(flat), phase_scale * k)]))
+            a = policy.predict(np.column_stack([flat, np.full(len(flat), float(k))]))
             tables.append(a.reshape(len(self.xs), len(self.ys), -1))
         self.table = np.stack(tables)  # (n_phases, nx, ny, 2)
 
@@ -168,9 +188,7 @@ class NavAvoidanceSimulator:
             min_d2[idx] = np.minimum(min_d2[idx], d2)
             live = phase < task.n_targets
             if not live.all():
-                idx, pos, phase, t_push, target, offset = (
-                    v[live] for v in (idx, pos, phase, t_push, target, offset)
-                )
+                idx, pos, phase, t_push, target, offset = (v[live] for v in (idx, pos, phase, t_push, target, offset))
                 if idx.size == 0:
                     break
             a = self.grid(pos, phase)
@@ -201,15 +219,23 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
     """One (strategy, seed): Algorithm 1, then Tables 8–9, graph pruning and (optionally) salience."""
     t0 = time.perf_counter()
     task = NavigationTask()
-    maps = _maps(config.phase_scale)
+    maps = MAPS
     env = Navigation2DEnv(task, max_steps=config.lfii.max_steps)
     # The same seed gives the same initial demonstrations for every strategy (paired comparison).
     rng = np.random.default_rng(seed)
     lcfg = replace(config.lfii, strategy=Strategy(strategy))
-    res = run_lfii(env, ExpertDemonstrator(task.targets, step=0.1, noise=0.1), maps, lcfg, rng)
+    if config.demonstrator == "keyboard":
+        demonstrator: Demonstrator = KeyboardDemonstrator(SimulatedKeys(task.targets), step=0.1)
+    elif config.demonstrator == "expert":
+        demonstrator = ExpertDemonstrator(task.targets, step=0.1, noise=0.1)
+    else:
+        raise InvalidInputError(f"demonstrator must be 'expert' or 'keyboard', got {config.demonstrator!r}")
+    res = run_lfii(env, demonstrator, maps, lcfg, rng)
     t_lfii = time.perf_counter() - t0
     eval_rng = np.random.default_rng(10_000 + seed)  # same starts for every strategy
-    table8 = evaluate_regions(res.policy, task, config.phase_scale, config.eval_starts, config.eval_horizon, eval_rng)
+    table8 = evaluate_regions(res.policy, task, config.eval_starts, config.eval_horizon, eval_rng)
+    # Secondary: starts over the whole workspace height ("all possible starting locations").
+    wide = evaluate_regions(res.policy, task, config.eval_starts, config.eval_horizon, eval_rng, y_range=task.bounds[1])
     nodes: NodeSet = res.nodes
     centers, radii = nodes.centers, nodes.radii
     table9 = [best_iou(centers, radii, task.targets[k], task.radius) for k in range(task.n_targets)]
@@ -221,6 +247,7 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
         "seed": seed,
         "table8": table8,
         "table9": table9,
+        "table8_wide_y": wide,
         "n_nodes": len(nodes),
         "edges_before": edges_before,
         "edges_after": graph.n_edges,
@@ -233,7 +260,7 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
     if seed_index < config.salience_seeds:
         t1 = time.perf_counter()
         srng = np.random.default_rng(20_000 + seed)
-        grid = GridPolicy(res.policy, task, config.phase_scale, config.grid_step)
+        grid = GridPolicy(res.policy, task, config.grid_step)
         push_until = int(np.median([len(d) for d in res.demos[: lcfg.n_initial]]))
         sim = NavAvoidanceSimulator(grid, task, lcfg.intervention, config.rollout_horizon, push_until)
         opt1 = salience_by_avoidance(centers, radii, sim, config.n_candidates, srng)
@@ -258,16 +285,21 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
             "centers": centers.tolist(),
             "radii": radii.tolist(),
             "adjacency": np.argwhere(np.triu(graph.adjacency)).tolist(),
-            "demos": [
-                {"xy": d.observations[:, :2].tolist(), "intervened": d.intervened.tolist()} for d in res.demos
-            ],
+            "demos": [{"xy": d.observations[:, :2].tolist(), "intervened": d.intervened.tolist()} for d in res.demos],
         }
     out["seconds"] = time.perf_counter() - t0
     return out
 
 
 def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
-    results: dict[str, Any] = {"table8": {}, "table9": {}, "table8_std": {}, "table9_std": {}, "per_strategy": {}}
+    results: dict[str, Any] = {
+        "table8": {},
+        "table9": {},
+        "table8_std": {},
+        "table9_std": {},
+        "table8_wide_y": {},
+        "per_strategy": {},
+    }
     for s in config.strategies:
         mine = [c for c in cells if c["strategy"] == s]
         t8 = np.array([c["table8"] for c in mine])
@@ -276,11 +308,19 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
         results["table9"][s] = t9.mean(0).round(4).tolist()
         results["table8_std"][s] = t8.std(0).round(4).tolist()
         results["table9_std"][s] = t9.std(0).round(4).tolist()
+        results["table8_wide_y"][s] = np.mean([c["table8_wide_y"] for c in mine], axis=0).round(4).tolist()
         sal = [c["salience"] for c in mine if "salience" in c]
         per: dict[str, Any] = {
             key: float(np.mean([c[key] for c in mine]))
-            for key in ("n_nodes", "edges_before", "edges_after", "pushed_steps", "total_steps", "interventions",
-                        "demos_succeeded")
+            for key in (
+                "n_nodes",
+                "edges_before",
+                "edges_after",
+                "pushed_steps",
+                "total_steps",
+                "interventions",
+                "demos_succeeded",
+            )
         }
         if sal:
             per["salience"] = {
@@ -292,8 +332,8 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
             }
         results["per_strategy"][s] = per
     main = "conditional_lfii" if "conditional_lfii" in config.strategies else config.strategies[-1]
-    results["salience"] = dict(results["per_strategy"][main].get("salience", {}))
-    for opt, v in results["salience"].items():
+    results["salience"] = copy.deepcopy(results["per_strategy"][main].get("salience", {}))
+    for _opt, v in results["salience"].items():
         before = v["candidates_before"]
         v["reduction"] = round(1 - v["candidates_after"] / before, 4) if before else None
         v["strategy"] = main
@@ -329,12 +369,13 @@ def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list
 
     # Fig 35: nodes (light), salient after option 1 / option 2, true regions (red).
     rows = ("all nodes", "salient: option 1 (avoidance)", "salient: option 2 (Q&A)")
-    fig, axes = plt.subplots(3, len(names), figsize=(4.2 * len(names), 7.5), squeeze=False)
+    fig, axes = plt.subplots(3, len(names), figsize=(4.2 * len(names), 5.0), squeeze=False)
     for j, s in enumerate(names):
         c, fg = firsts[s], firsts[s]["figure"]
         flags = [np.ones(len(fg["radii"]), bool)]
         for opt in ("option1", "option2"):
-            flags.append(np.array(c["salience"][opt]["salient"]) if "salience" in c else np.zeros(len(fg["radii"]), bool))
+            none = np.zeros(len(fg["radii"]), bool)
+            flags.append(np.array(c["salience"][opt]["salient"]) if "salience" in c else none)
         for i, keep in enumerate(flags):
             ax = axes[i, j]
             for (cx, cy), r, k in zip(fg["centers"], fg["radii"], keep):
@@ -353,7 +394,7 @@ def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list
     paths.append(str(p))
 
     # Fig 36-style: the demonstrations with intervened segments marked; plus the pruned graph (Fig 33 G2).
-    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 5.2), squeeze=False)
+    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
     for j, s in enumerate(names):
         fg = firsts[s]["figure"]
         ax = axes[0, j]
@@ -388,7 +429,7 @@ def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     """All (strategy, seed) cells → Tables 8–9, salience summary, figures, ``lfii-navigation.json``."""
     t0 = time.perf_counter()
-    seeds = list(range(config.seeds))
+    seeds = list(range(config.seed_offset, config.seed_offset + config.seeds))
     cells = [
         {"strategy": s, "seed": seed, "seed_index": i, "config": config}
         for i, seed in enumerate(seeds)
@@ -408,4 +449,4 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     return results
 
 
-__all__ = ["Config", "disc_iou", "make_config", "run", "run_cell"]
+__all__ = ["Config", "make_config", "run", "run_cell"]

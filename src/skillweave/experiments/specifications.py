@@ -55,7 +55,7 @@ class Config:
 
 def make_config(quick: bool, seeds: int | None) -> Config:
     cfg = Config(seeds=2, n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
-                 causal_permutations=2000) if quick else Config()
+                 causal_permutations=2000, rules_examples=(2, 10, 40)) if quick else Config()
     if seeds is not None:
         cfg.seeds = seeds
     return cfg
@@ -129,7 +129,7 @@ def _latent_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
         res["types"][t] = {
             "frac_valid_model": float((p > 0.5).mean()), "frac_valid_true": float(truth.mean()),
             "agreement": float(((p > 0.5) == truth).mean()), "n_samples": len(zs),
-            "n_bundles": int(len(set(bundle.tolist()) - {-1})),
+            "n_bundles": len(set(bundle.tolist()) - {-1}),
             "samples_valid_true": float(z_valid(zs, sc, t).mean()) if len(zs) else None,
         }
         ax = axes[0, j]
@@ -263,7 +263,7 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
     for t in TYPES:
         true_p[t]["none"] = float(np.mean([z_valid(z[scene == i], test.scenes[i], t).mean() for i in range(n)]))
         for o in ITEMS:
-            vals = [z_valid(z[scene == i], Scene(test.scenes[i].symbols + [s], "novel"), t).mean()
+            vals = [z_valid(z[scene == i], Scene([*test.scenes[i].symbols, s], "novel"), t).mean()
                     for i, s in added[o]]
             true_p[t][o] = float(np.mean(vals))
     recovered = all(sym["links"][t][o] == EXPECTED_LINKS[t][o] for t in TYPES for o in ITEMS)
@@ -304,13 +304,16 @@ def _rules_section(cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict
         trs, v = demonstrations(p, n_max, n_max, rng)
         d = distances(trs, OBJECTS)
         iv, ii = np.flatnonzero(v), np.flatnonzero(~v)
-        prog = {"vary_valid": [], "vary_invalid": []}
+        prog: dict = {"vary_valid": [], "vary_invalid": []}
+        cache: dict = {}
         for key, counts in (("vary_valid", [(k, n_max) for k in cfg.rules_examples]),
                             ("vary_invalid", [(n_max, k) for k in cfg.rules_examples])):
             for nv, ni in counts:
-                idx = np.concatenate([iv[:nv], ii[:ni]])
-                env = RuleFitter([d[i] for i in idx], v[idx], p.f_max).envelope()
-                times += env.solve_times_s
+                if (nv, ni) not in cache:  # the two sweeps share their last point
+                    idx = np.concatenate([iv[:nv], ii[:ni]])
+                    cache[nv, ni] = RuleFitter([d[i] for i in idx], v[idx], p.f_max).envelope()
+                    times += cache[nv, ni].solve_times_s
+                env = cache[nv, ni]
                 prog[key].append({"n_valid": int(nv), "n_invalid": int(ni), "bounds": env.bounds,
                                   "lt_min": env.lt_min, "lt_max": env.lt_max})
         final = prog["vary_valid"][-1]
@@ -442,9 +445,10 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     durations["rules"] = time.perf_counter() - t0
 
     results["targets"] = {
-        "full_at_1_ge_0.72": acc["full"]["mean"][0] >= 0.72 if config.per_scene[0] == 1 else None,
-        "full_at_9_ge_0.99": acc["full"]["mean"][-1] >= 0.99 if config.per_scene[-1] == 9 else None,
-        "full_above_irl": bool(np.mean(acc["full"]["mean"]) > np.mean(acc["irl"]["mean"])) if "irl" in acc else None,
+        "full_at_1_ge_0.72": acc["full"]["mean"][0] >= 0.72 if "full" in acc and config.per_scene[0] == 1 else None,
+        "full_at_9_ge_0.99": acc["full"]["mean"][-1] >= 0.99 if "full" in acc and config.per_scene[-1] == 9 else None,
+        "full_above_irl": bool(np.mean(acc["full"]["mean"]) > np.mean(acc["irl"]["mean"]))
+        if "full" in acc and "irl" in acc else None,
         "editing": {t: (results["editing"][t] or 0) >= g for t, g in
                     (("careful", 0.75), ("normal", 0.95), ("aggressive", 1.0))},
         "causal_recovered": results["causal"]["recovered"],

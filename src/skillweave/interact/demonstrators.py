@@ -12,9 +12,7 @@ import numpy as np
 
 from skillweave.core.validation import InvalidInputError
 
-EIGHT_DIRECTIONS = np.array(
-    [[np.cos(a), np.sin(a)] for a in np.arange(8) * np.pi / 4]
-)  # E, NE, N, NW, W, SW, S, SE
+EIGHT_DIRECTIONS = np.array([[np.cos(a), np.sin(a)] for a in np.arange(8) * np.pi / 4])  # E, NE, N, NW, W, SW, S, SE
 
 
 class Demonstrator(Protocol):
@@ -26,7 +24,7 @@ class Demonstrator(Protocol):
 
 
 def _heading(obs: np.ndarray, targets: np.ndarray) -> float:
-    k = int(round(float(obs[2])))
+    k = round(float(obs[2]))
     if k >= targets.shape[0]:
         raise InvalidInputError("every target is visited: the demonstration is over")
     delta = targets[k] - obs[:2]
@@ -59,7 +57,7 @@ class SimulatedKeys:
         self.targets = np.asarray(targets, dtype=np.float64)
 
     def key(self, obs: np.ndarray, rng: np.random.Generator) -> int:
-        return int(round(_heading(obs, self.targets) / (np.pi / 4))) % 8
+        return round(_heading(obs, self.targets) / (np.pi / 4)) % 8
 
 
 class KeyboardDemonstrator:

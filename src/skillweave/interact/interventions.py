@@ -16,14 +16,14 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
 from skillweave.core.validation import InvalidInputError
 
 
-class Strategy(str, Enum):
+class Strategy(StrEnum):
     """Intervention strategies of §5.4."""
 
     NONE = "none"

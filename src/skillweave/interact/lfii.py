@@ -168,9 +168,7 @@ def run_lfii(
         demos.append(demo)
         node_obs = maps.node_state(demo.observations)
         if i + 1 == config.n_initial:
-            nodes = NodeSet.from_demonstrations(
-                [maps.node_state(d.observations) for d in demos], config.nodes
-            )
+            nodes = NodeSet.from_demonstrations([maps.node_state(d.observations) for d in demos], config.nodes)
         elif nodes is not None:
             nodes.update(node_obs)
         if i + 1 >= config.n_initial:

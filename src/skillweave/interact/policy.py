@@ -1,4 +1,4 @@
-"""The learned policy π of §5.4: a Gaussian process with an RBF kernel (lengthscale 1) from state to step.
+r"""The learned policy π of §5.4: a Gaussian process with an RBF kernel (lengthscale 1) from state to step.
 
 Hyperparameters are fixed (the thesis gives the kernel scale; nothing is optimised), so a fit is one
 Cholesky factorisation and a prediction one kernel row times a cached vector. Three backends compute the
@@ -165,9 +165,7 @@ class _NumpyGP:
         from scipy.linalg import cho_solve, cholesky, solve_triangular
 
         n_old = self.x.shape[0]
-        extends = (
-            0 < n_old < x.shape[0] and self.x.shape[1] == x.shape[1] and np.array_equal(x[:n_old], self.x)
-        )
+        extends = 0 < n_old < x.shape[0] and self.x.shape[1] == x.shape[1] and np.array_equal(x[:n_old], self.x)
         if extends:
             new = x[n_old:]
             b = self._k(self.x, new)

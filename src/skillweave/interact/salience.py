@@ -75,9 +75,10 @@ def salience_by_query(
     if n_samples < 1:
         raise InvalidInputError(f"n_samples must be >= 1, got {n_samples}")
     return np.array(
-        [oracle.is_salient(i, sample_limited_exp(c, float(r), n_samples, rng)) for i, (c, r) in enumerate(
-            zip(centers, radii)
-        )],
+        [
+            oracle.is_salient(i, sample_limited_exp(c, float(r), n_samples, rng))
+            for i, (c, r) in enumerate(zip(centers, radii))
+        ],
         dtype=bool,
     )
 

@@ -1,6 +1,6 @@
 """Reusable neural building blocks: encoder heads, decoders and the Mixture Density Network tail."""
 
-from skillweave.networks.decoders import ConvDecoder, MLPDecoder
+from skillweave.networks.decoders import BroadcastDecoder, ConvDecoder, MLPDecoder, make_decoder
 from skillweave.networks.encoders import (
     ENCODER_KINDS,
     MLPEncoder,
@@ -20,6 +20,7 @@ from skillweave.networks.mdn import (
 
 __all__ = [
     "ENCODER_KINDS",
+    "BroadcastDecoder",
     "ConvDecoder",
     "MDNHead",
     "MLPDecoder",
@@ -27,6 +28,7 @@ __all__ = [
     "MixtureParams",
     "ResNetEncoder",
     "SmallConvEncoder",
+    "make_decoder",
     "make_encoder",
     "mdn_log_prob",
     "mdn_mean",

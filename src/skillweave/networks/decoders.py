@@ -44,6 +44,47 @@ class ConvDecoder(nn.Module):
         return torch.sigmoid(self.up(x))
 
 
+class BroadcastDecoder(nn.Module):
+    """Spatial broadcast decoder (Watters et al. 2019): the latent is tiled over the pixel grid with
+    x/y coordinate channels and a per-pixel MLP (1×1 convs) renders each pixel. Rendering objects at
+    positions stored in the latent is easy for it, so VAEs over object layouts train in few steps.
+
+    Args:
+        latent_dim: d.
+        out_shape: (C, H, W).
+        hidden: widths of the per-pixel layers.
+    """
+
+    def __init__(self, latent_dim: int, out_shape: Sequence[int], hidden: Sequence[int] = (64, 64)) -> None:
+        super().__init__()
+        c, h, w = (int(s) for s in out_shape)
+        ys, xs = torch.meshgrid(torch.linspace(-1, 1, h), torch.linspace(-1, 1, w), indexing="ij")
+        self.register_buffer("coords", torch.stack([xs, ys])[None], persistent=False)
+        layers: list[nn.Module] = []
+        cin = latent_dim + 2
+        for hd in hidden:
+            layers += [nn.Conv2d(cin, hd, 1), nn.LeakyReLU(0.2)]
+            cin = hd
+        layers.append(nn.Conv2d(cin, c, 1))
+        self.net = nn.Sequential(*layers)
+        self.out_shape = (c, h, w)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        b = z.shape[0]
+        _, h, w = self.out_shape
+        grid = torch.cat([z[:, :, None, None].expand(b, z.shape[1], h, w), self.coords.expand(b, 2, h, w)], 1)
+        return torch.sigmoid(self.net(grid))
+
+
+def make_decoder(kind: str, latent_dim: int, out_shape: Sequence[int]) -> nn.Module:
+    """``"conv"`` (:class:`ConvDecoder`) or ``"broadcast"`` (:class:`BroadcastDecoder`) image decoder."""
+    if kind == "conv":
+        return ConvDecoder(latent_dim, out_shape)
+    if kind == "broadcast":
+        return BroadcastDecoder(latent_dim, out_shape)
+    raise InvalidInputError(f"unknown decoder kind {kind!r}; use 'conv' or 'broadcast'")
+
+
 class MLPDecoder(nn.Module):
     """Latent (B, d) → vector (B, *out_shape) with an MLP (no output squashing)."""
 

@@ -24,13 +24,16 @@ class SmallConvEncoder(nn.Module):
     The thesis uses stride 1 on 128×128 inputs. With ``strided=True`` (default) each of the first four
     layers uses stride 2 (padding 1, so each halves H and W) while the map is at least 8 px, because at
     stride 1 the 64×64 training target of the issue (< 2 min on 2 cores) is out of reach on CPU; the last
-    layer keeps stride 1. Features are global-average-pooled, then a linear layer maps to ``out_dim``.
+    layer keeps stride 1. The final map is flattened (``pool="flatten"``, default: keeps *where* things
+    are, which a VAE over object positions needs) or global-average-pooled (``pool="mean"``), then a
+    linear layer maps to ``out_dim``.
 
     Args:
         in_shape: (C, H, W).
         out_dim: feature size.
         channels: output channels of the 5 conv layers.
         strided: see above; ``False`` is the thesis's stride-1 head.
+        pool: ``"flatten"`` or ``"mean"``.
     """
 
     def __init__(
@@ -39,8 +42,11 @@ class SmallConvEncoder(nn.Module):
         out_dim: int,
         channels: Sequence[int] = (16, 32, 64, 64, 64),
         strided: bool = True,
+        pool: str = "flatten",
     ) -> None:
         super().__init__()
+        if pool not in ("flatten", "mean"):
+            raise InvalidInputError(f"pool must be 'flatten' or 'mean', got {pool!r}")
         if len(in_shape) != 3:
             raise InvalidInputError(f"SmallConvEncoder needs in_shape (C, H, W), got {tuple(in_shape)}")
         if len(channels) != 5:
@@ -57,11 +63,14 @@ class SmallConvEncoder(nn.Module):
                 raise InvalidInputError(f"input {tuple(in_shape)} is too small for the 5-layer small head")
             c = out_c
         self.conv = nn.Sequential(*layers)
-        self.fc = nn.Linear(c, out_dim)
+        self.pool = pool
+        final = c * (size * size if pool == "flatten" else 1)
+        self.fc = nn.Linear(final, out_dim)
         self.out_dim = out_dim
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.fc(self.conv(x).mean(dim=(2, 3)))
+        h = self.conv(x)
+        return self.fc(h.flatten(1) if self.pool == "flatten" else h.mean(dim=(2, 3)))
 
 
 class _BasicBlock(nn.Module):

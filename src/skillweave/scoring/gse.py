@@ -44,6 +44,8 @@ class GSEConfig:
         val_fraction: share of frames held out to monitor the validation NLL (used when ``patience`` is set).
         patience: early-stopping patience in epochs (``None``: train all ``epochs``).
         min_scale: floor on component σ, so near-duplicate labels cannot drive the NLL to −∞.
+        input_noise: std of Gaussian noise added to normalised *vector* inputs while training; with only
+            a few demonstrations it smooths the estimator between them and keeps its intervals honest.
     """
 
     feature_keys: tuple[str, ...] = ("observation.images.head",)
@@ -58,6 +60,7 @@ class GSEConfig:
     val_fraction: float = 0.1
     patience: int | None = None
     min_scale: float = 0.01
+    input_noise: float = 0.0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -123,9 +126,12 @@ class GoalScoreEstimator:
         val, train = torch.from_numpy(perm[:n_val]), torch.from_numpy(perm[n_val:])
         net = self.net
 
+        noisy = [cfg.input_noise > 0 and not n.is_image for n in self.norms]
+
         def loss(idx: torch.Tensor) -> torch.Tensor:
             rows = train[idx]
-            return mdn_nll(net([x[rows] for x in xs]), y[rows]).mean()
+            batch = [x[rows] + cfg.input_noise * torch.randn_like(x[rows]) if z else x[rows] for x, z in zip(xs, noisy)]
+            return mdn_nll(net(batch), y[rows]).mean()
 
         def val_loss() -> float:
             return float(mdn_nll(net([x[val] for x in xs]), y[val]).mean())

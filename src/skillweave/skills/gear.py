@@ -23,14 +23,13 @@ import gymnasium as gym
 import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco is imported: it fixes the GL backend then
-import mujoco  # noqa: E402
+import mujoco
 
 from skillweave.core.episode import STATE
 from skillweave.core.interfaces import Dynamics
 from skillweave.core.skill import Skill, SkillStatus
 from skillweave.core.validation import InvalidInputError
 from skillweave.envs.gear_assembly import (
-    GEAR_DISC,
     GEAR_NOMINAL_XY,
     PEG_TOP_ABOVE_PLATE,
     PLATE_HALF,
@@ -39,6 +38,7 @@ from skillweave.envs.gear_assembly import (
     TABLE_Z,
     scene_xml,
 )
+from skillweave.skills.dmp import DMPModel
 from skillweave.skills.motion_planning import (
     CollisionChecker,
     JointSpacePlanner,
@@ -47,7 +47,6 @@ from skillweave.skills.motion_planning import (
     densify,
     solve_ik,
 )
-from skillweave.skills.dmp import DMPModel
 
 # Gripper pointing down, fingers closing along world y (the hub is funnelled along y, kept along x).
 R_DOWN = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -66,8 +65,9 @@ class GearSkillConfig:
         pre_insert_clearance: gap between gear base and peg tip at the end of the move (m).
         tray_capture: the pick-up targets the tray centre unless the gear is seen farther than this
             from it (e.g. dropped), then it targets the seen position (m).
-        descend_step: joint step (rad) of the straight approach/descend segments.
+        cartesian_step: grip-site step (m) per control tick on the straight descend/lift segments.
         close_steps / settle_steps: control ticks spent closing the gripper / holding at the end.
+        guard_distance: hand lag (m) behind the command at which the insert's guarded move stops.
         hold_min / hold_max: finger opening (m, per finger) that means the hub is held.
     """
 
@@ -76,9 +76,10 @@ class GearSkillConfig:
     lift_height: float = 0.16
     pre_insert_clearance: float = 0.012
     tray_capture: float = 0.03
-    descend_step: float = 0.012
+    cartesian_step: float = 0.006
     close_steps: int = 10
     settle_steps: int = 12
+    guard_distance: float = 0.0025
     hold_min: float = 0.004
     hold_max: float = 0.030
 
@@ -190,6 +191,24 @@ def insert_pos(obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> np.ndarray:
 Segment = tuple[np.ndarray, float]  # (waypoints (K, 7), gripper command)
 
 
+def cartesian_line(kin: GearKinematics, q_start: np.ndarray, p_end: np.ndarray, step: float) -> np.ndarray:
+    """Joint waypoints moving the grip site on a straight line to ``p_end``, IK every ``step`` metres.
+
+    Straight joint-space interpolation bends the Cartesian path by millimetres, which for an insertion
+    is as large as the clearance; the contact segments therefore go straight in Cartesian space.
+
+    Returns:
+        array, shape (K, 7), without the start.
+    """
+    p0 = kin.grip_pos(q_start)
+    n = max(1, int(np.ceil(np.linalg.norm(np.asarray(p_end) - p0) / step)))
+    out, q = [], np.asarray(q_start, dtype=np.float64)
+    for k in range(1, n + 1):
+        q = kin.ik(p0 + (np.asarray(p_end) - p0) * k / n, q)
+        out.append(q)
+    return np.array(out)
+
+
 def plan_subtask(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg: GearSkillConfig,
                  use_planner: bool = True) -> list[Segment]:
     """Joint-space segments of an MP sub-task from ``obs``.
@@ -198,17 +217,14 @@ def plan_subtask(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg
     teleoperation-like motion). Raises :class:`PlanningFailure` when IK or the planner fails.
     """
     q = np.asarray(obs[STATE][:7], dtype=np.float64)
-    step = cfg.descend_step
     if task == "pick":
         kin.sync(obs, attach=False)
         g = grasp_pos(obs, cfg)
-        q_pre = kin.ik(g + [0, 0, cfg.approach_height], q)
-        q_grasp = kin.ik(g, q_pre)
-        q_lift = kin.ik([g[0], g[1], TABLE_Z + cfg.lift_height], q_grasp)
+        q_pre = kin.ik(g + np.array([0.0, 0.0, cfg.approach_height]), q)
         free = kin.planner.plan(q, q_pre) if use_planner else densify(np.stack([q, q_pre]), cfg.planner.max_joint_step)
-        down = densify(np.stack([q_pre, q_grasp]), step)
-        close = np.repeat(q_grasp[None], cfg.close_steps, 0)
-        up = densify(np.stack([q_grasp, q_lift]), step)
+        down = cartesian_line(kin, q_pre, g, cfg.cartesian_step)
+        close = np.repeat(down[-1][None], cfg.close_steps, 0)
+        up = cartesian_line(kin, down[-1], [g[0], g[1], TABLE_Z + cfg.lift_height], cfg.cartesian_step)
         return [(free, -1.0), (down, -1.0), (close, 1.0), (up, 1.0)]
     if task == "move":
         kin.sync(obs, attach=True)
@@ -217,9 +233,8 @@ def plan_subtask(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg
         return [(free, 1.0), (np.repeat(q_pre[None], cfg.settle_steps, 0), 1.0)]
     if task == "insert":
         kin.sync(obs, attach=True)
-        q_in = kin.ik(insert_pos(obs, cfg), q)
-        down = densify(np.stack([q, q_in]), step / 2)
-        return [(down, 1.0), (np.repeat(q_in[None], cfg.settle_steps, 0), 1.0)]
+        down = cartesian_line(kin, q, insert_pos(obs, cfg), cfg.cartesian_step / 4)
+        return [(down, 1.0), (np.repeat(down[-1][None], cfg.settle_steps, 0), 1.0)]
     raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
 
 
@@ -279,6 +294,7 @@ class SegmentSkill(Skill):
     def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
         super().on_selected(shared_state, rng)
         self._i = 0
+        self._z: list[float] = []
         q = np.asarray(shared_state[STATE][:7], dtype=np.float64)
         try:
             segs = self.make_segments(shared_state)
@@ -304,10 +320,21 @@ class SegmentSkill(Skill):
         return bool(self._can_start(shared_state))
 
     def step(self, shared_state: Any) -> Any:
+        q = np.asarray(shared_state[STATE][:7], np.float64)
         # A lost gear ends move/insert as a failure before the next command (the composer re-selects).
         if self.task in ("move", "insert") and not holding(shared_state, self.cfg) and not seated(shared_state):
             self.finish(SkillStatus.FAILURE, "the gear was dropped")
-            return np.concatenate([np.asarray(shared_state[STATE][:7], np.float64), [-1.0]])
+            return np.concatenate([q, [-1.0]])
+        # The insert is a guarded move: when the hand lags its command by more than guard_distance
+        # (the gear is blocked), it stops and holds instead of forcing the wrist.
+        if self.task == "insert" and 0 < self._i <= len(self.plan):
+            here = self.kin.grip_pos(q)
+            self._z.append(here[2])
+            lag = np.linalg.norm(self.kin.grip_pos(self.plan[self._i - 1, :7]) - here)
+            stalled = len(self._z) > 3 and self._z[-4] - self._z[-1] < 0.001
+            if lag > self.cfg.guard_distance and stalled:
+                self.finish(SkillStatus.FAILURE, f"guarded move stopped: blocked {lag * 1000:.1f} mm short")
+                return np.concatenate([q, [1.0]])
         return super().step(shared_state)
 
     def termination(self, shared_state: Any) -> float:

@@ -8,6 +8,7 @@ raises :class:`PlanningFailure`, which the skills turn into a recorded skill fai
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Collection
 from dataclasses import dataclass
 
@@ -201,10 +202,7 @@ class JointSpacePlanner:
         self.config = config or PlannerConfig()
         self.q_low = np.asarray(q_low, float)
         self.q_high = np.asarray(q_high, float)
-        if self.config.seed is not None:
-            from ompl import util as ou
-
-            ou.RNG.setSeed(int(self.config.seed) + 1)
+        _init_ompl(self.config.seed)
         self.last_planning_time = 0.0
 
     def plan(self, q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
@@ -256,6 +254,22 @@ class JointSpacePlanner:
         return densify(pts, self.config.max_joint_step)
 
 
+_OMPL_READY = False
+
+
+def _init_ompl(seed: int | None) -> None:
+    """Quiet OMPL's info logging and seed its global RNG once per process (it can only be seeded once)."""
+    global _OMPL_READY
+    if _OMPL_READY:
+        return
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    if seed is not None:
+        ou.RNG.setSeed(int(seed) + 1)
+    _OMPL_READY = True
+
+
 def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
     """Linear interpolation so no joint moves more than ``max_step`` between rows.
 
@@ -266,7 +280,7 @@ def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
         array, shape (M, 7) without the start row.
     """
     out = []
-    for a, b in zip(waypoints[:-1], waypoints[1:]):
+    for a, b in itertools.pairwise(waypoints):
         n = max(1, int(np.ceil(np.abs(b - a).max() / max_step)))
         for k in range(1, n + 1):
             out.append(a + (b - a) * k / n)

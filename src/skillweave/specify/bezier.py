@@ -51,7 +51,8 @@ def check_trajectory(
 
 
 def fit_control_point(
-    points: np.ndarray, start: np.ndarray, goal: np.ndarray, tol: float = 0.02
+    points: np.ndarray, start: np.ndarray, goal: np.ndarray, tol: float = 0.02, n_refine: int = 15,
+    ridge: float = 1e-3,
 ) -> np.ndarray:
     """Least-squares middle control point of one point sequence (Bz).
 
@@ -59,9 +60,12 @@ def fit_control_point(
         points: array, shape (T, 2), T ≥ 3, from ``start`` to ``goal`` (checked within ``tol``).
         start, goal: array, shape (2,).
         tol: allowed distance of the first/last point from start/goal.
+        n_refine: Gauss-Newton rounds after the chord-length start.
+        ridge: weight (relative) of the pull of z_θ's along-line component to the midpoint.
 
     Returns:
-        array, shape (2,): z_θ minimising Σ_i ‖p_i − B(t_i; z)‖² with chord-length t_i.
+        array, shape (2,): z_θ minimising Σ_i ‖p_i − B(t_i; z)‖² (+ the ridge), alternating the linear
+        solve for z with the nearest-point parameters t_i.
     """
     pts = check_trajectory(points, start, goal, tol)
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
@@ -71,7 +75,29 @@ def fit_control_point(
     t = np.concatenate([[0.0], np.cumsum(seg) / total])
     a = (1 - t)[:, None] ** 2 * start + t[:, None] ** 2 * goal
     b = 2 * t * (1 - t)
-    return (b[:, None] * (pts - a)).sum(0) / (b**2).sum()
+    z = (b[:, None] * (pts - a)).sum(0) / (b**2).sum()  # chord-length start
+    # along the start-goal line a near-straight path barely constrains z_θ; a weak ridge towards the
+    # symmetric curve keeps that direction well-posed without bending genuinely asymmetric paths
+    u = (goal - start) / np.linalg.norm(goal - start)
+    ridge_m = ridge * np.outer(u, u)
+    mid = 0.5 * (start + goal)
+    for _ in range(n_refine):  # joint Gauss-Newton on (z, t_1..t_T), t eliminated by Schur complement
+        tt = t[:, None]
+        b = 2 * t * (1 - t)
+        r = (1 - tt) ** 2 * start + b[:, None] * z + tt**2 * goal - pts
+        d1 = 2 * (1 - tt) * (z - start) + 2 * tt * (goal - z)
+        dd = np.maximum((d1 * d1).sum(1), 1e-12)
+        proj = np.eye(2)[None] - d1[:, :, None] * d1[:, None, :] / dd[:, None, None]  # normal projector
+        lhs = (b[:, None, None] ** 2 * proj).sum(0) + ridge_m * (b**2).sum()
+        rhs = -(b[:, None] * np.einsum("nij,nj->ni", proj, r)).sum(0) - ridge_m @ (z - mid) * (b**2).sum()
+        dz = np.linalg.solve(lhs, rhs)
+        dt = -((d1 * r).sum(1) + b * (d1 @ dz)) / dd
+        z = z + dz
+        t = np.clip(t + dt, 0.0, 1.0)
+        t[0], t[-1] = 0.0, 1.0
+        if np.abs(dz).max() < 1e-9:
+            break
+    return z
 
 
 def fit_control_points(

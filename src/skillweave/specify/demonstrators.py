@@ -21,7 +21,7 @@ from skillweave.specify.bezier import bezier_path
 from skillweave.specify.scenes import GOAL, START, Scene, symbol_distance
 
 USER_TYPES: tuple[str, ...] = ("careful", "normal", "aggressive")
-Z_LOW, Z_HIGH = -0.25, 1.25  # box of control points a demonstrator considers
+Z_LOW, Z_HIGH = 0.0, 1.0  # box of control points a demonstrator considers (bends of ≤ 0.3 table widths)
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,7 @@ class DemonstratorConfig:
 
     clearance: float = 0.04
     slack: float = 0.08
-    band: float = 0.015  # clearance band (table units) / length-ratio band not shown to the learner
+    band: float = 0.03  # clearance band (table units) / length-ratio band not shown to the learner
     noise: float = 0.003
     n_points: tuple[int, int] = (25, 60)
 

@@ -44,9 +44,10 @@ class SpecificationConfig:
     beta: float = 1e-3  # × KL per scene (nats)
     lr: float = 3e-3
     weight_decay: float = 1e-2
-    steps: int = 600
-    scene_batch: int = 16
-    recon_batch: int = 6  # images of each scene batch that are decoded (an unbiased, cheaper Eq. 11 term)
+    steps: int = 400
+    scene_batch: int = 12
+    recon_batch: int = 4  # images of each scene batch that are decoded (an unbiased, cheaper Eq. 11 term)
+    sample_for_classifier: bool = False  # C sees a sample of q(z_I | I) (True) or its mean
     augment: bool = True  # start↔goal-preserving mirror symmetries of the table (needs symmetric start/goal)
     endpoint_tol: float = 0.02
     seed: int = 0
@@ -91,7 +92,9 @@ class SpecificationNet(nn.Module):
 
     def encode(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """images (B, 3, H, W) in [0, 1] → (mu, logvar), each (B, latent_dim)."""
-        mu, logvar = self.encoder(images).chunk(2, dim=-1)
+        # items stand out against the per-image background (median colour), whatever the table shade
+        centred = (images - images.flatten(2).median(-1).values[..., None, None]) * 4.0
+        mu, logvar = self.encoder(centred).chunk(2, dim=-1)
         return mu, logvar.clamp(-8, 4)
 
     def decode(self, z_img: torch.Tensor) -> torch.Tensor:
@@ -159,8 +162,8 @@ class SpecificationModel:
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
         self.net = SpecificationNet(cfg)
-        self.z_low = np.array([-0.25, -0.25])
-        self.z_high = np.array([1.25, 1.25])
+        self.z_low = np.minimum(cfg.start, cfg.goal).astype(float)
+        self.z_high = np.maximum(cfg.start, cfg.goal).astype(float)
         self.history: list[dict[str, float]] = []
 
     # --- conditioning helpers -------------------------------------------------------------------
@@ -217,8 +220,7 @@ class SpecificationModel:
         zn = self._norm_z(z)
         lo, hi = data.z.min(0), data.z.max(0)
         pad = 0.1 * (hi - lo + 1e-6)
-        self.z_low = np.minimum(self.z_low, lo - pad)
-        self.z_high = np.maximum(self.z_high, hi + pad)
+        self.z_low, self.z_high = lo - pad, hi + pad
         gen = torch.Generator().manual_seed(cfg.seed)
         opt = torch.optim.AdamW(self.net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
         n_steps = steps or cfg.steps
@@ -250,7 +252,10 @@ class SpecificationModel:
                 loss = loss + cfg.beta * kl
             if len(rows):
                 # C sees the posterior mean: the sampled z_I drowned the validity signal in our tests
-                logits = self.net.logit(mu[local[scene[rows]]], zn[rows], s[rows])
+                zc = mu
+                if cfg.sample_for_classifier and cfg.beta > 0:
+                    zc = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
+                logits = self.net.logit(zc[local[scene[rows]]], zn[rows], s[rows])
                 w = torch.where(v[rows] > 0.5, pos_w, torch.ones(()))
                 bce = nn.functional.binary_cross_entropy_with_logits(logits, v[rows], weight=w)
                 loss = loss + bce

@@ -102,9 +102,12 @@ def random_symbol(item_type: str, appearance: str, rng: np.random.Generator, lo:
                   float(rng.uniform(0, np.pi)))
 
 
-def random_scene(rng: np.random.Generator, appearance: str = "train", n_items: tuple[int, int] = (3, 5),
-                 min_gap: float = 0.02) -> Scene:
-    """Random scene: 3-5 items, at least one glass and one non-glass item, no overlaps, start/goal clear."""
+def random_scene(rng: np.random.Generator, appearance: str = "train", n_items: tuple[int, int] = (2, 3),
+                 min_gap: float = 0.02, diag_band: float = 0.3) -> Scene:
+    """Random scene: 2-3 items, at least one glass and one non-glass item, no overlaps, start/goal clear.
+
+    Item centres lie within ``diag_band`` of the start-goal diagonal, where demonstrations pass.
+    """
     n = int(rng.integers(n_items[0], n_items[1] + 1))
     types = ["glass", str(rng.choice(["bowl", "plate", "cutlery"]))]
     types += [str(t) for t in rng.choice(ITEM_TYPES, size=n - 2)]
@@ -113,6 +116,8 @@ def random_scene(rng: np.random.Generator, appearance: str = "train", n_items: t
     for t in types:
         for _ in range(200):
             s = random_symbol(t, appearance, rng)
+            if abs(s.x - s.y) / np.sqrt(2) > diag_band:
+                continue
             ends = symbol_distance(np.stack([START, GOAL]), [s])
             if ends.min() < 0.08:
                 continue

@@ -1,0 +1,89 @@
+"""The composer on the gear task: a gear dropped mid-move is recorded and pick-up is re-selected."""
+
+import numpy as np
+
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.envs.gear_assembly import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
+from skillweave.experiments.gear_assembly import RolloutDynamics, make_config
+from skillweave.skills.gear import GearKinematics, GearSkillConfig, MPSkill, holding, seated
+
+
+class _Features:
+    """Planning state [held, gear height, gear-peg distance, seated] (analytic, for this test)."""
+
+    def encode(self, obs):
+        g, p = obs["gear_pose"][:3], obs["peg_pose"][:3]
+        return np.array([float(holding(obs)), g[2] - TABLE_Z, np.linalg.norm(g[:2] - p[:2]), float(seated(obs))])
+
+
+class _Progress:
+    def score(self, s):
+        s = np.atleast_2d(s)
+        return np.clip(0.3 * s[:, 0] + 0.3 * np.exp(-s[:, 2] / 0.05) * s[:, 0] + 0.4 * s[:, 3], 0, 1)
+
+
+class _Towards:
+    """Analytic D_ω: moves the state linearly to the skill's nominal outcome."""
+
+    def __init__(self, target):
+        self.target = np.asarray(target, float)
+
+    def sample(self, states, n_steps, n_samples, rng):
+        a = np.linspace(1 / n_steps, 1, n_steps)[None, None, :, None]
+        s = states[:, None, None, :]
+        return np.broadcast_to(s + (self.target - s) * a, (len(states), n_samples, n_steps, states.shape[1])).copy()
+
+
+class _DropDuringMove:
+    """Opens the gripper for a while once the held gear has been carried 8 cm (inside the move; once)."""
+
+    def __init__(self, env):
+        self.env, self.unwrapped = env, env
+        self.grasped_at, self.open_left, self.dropped = None, 0, False
+
+    def reset(self, **kw):
+        return self.env.reset(**kw)
+
+    def step(self, action):
+        a = np.array(action, float)
+        if not self.dropped and self.env.gear_in_hand() and self.env.gear_pos()[2] > TABLE_Z + 0.03:
+            if self.grasped_at is None:
+                self.grasped_at = self.env.gear_pos()[:2]
+            if np.linalg.norm(self.env.gear_pos()[:2] - self.grasped_at) > 0.08:
+                self.open_left, self.dropped = 25, True
+        if self.open_left > 0:
+            a[7] = -1.0
+            self.open_left -= 1
+        return self.env.step(a)
+
+
+def test_dropped_gear_mid_move_reselects_pick_up():
+    env = GearAssemblyEnv(GearAssemblyConfig(render=False))
+    kin, cfg = GearKinematics(), GearSkillConfig()
+    skills = [
+        MPSkill("MP_pick", "pick", kin, cfg, dynamics=_Towards([1, 0.13, 0.3, 0])),
+        MPSkill("MP_move", "move", kin, cfg, dynamics=_Towards([1, 0.06, 0.0, 0])),
+        MPSkill("MP_insert", "insert", kin, cfg, dynamics=_Towards([1, 0.0, 0.0, 1])),
+    ]
+    composer = Composer(skills, _Progress(), _Features(),
+                        ComposerConfig(horizon=10, n_samples=2, max_activations=3, no_applicable="stop"))
+    wrapped = _DropDuringMove(env)
+    trace = composer.run(wrapped, seed=3)
+    chosen = [d.chosen for d in trace.decisions]
+    assert wrapped.dropped
+    assert chosen[:3] == ["MP_pick", "MP_move", "MP_pick"], chosen
+    assert trace.faults and trace.faults[0]["skill"] == "MP_move" and "dropped" in trace.faults[0]["message"]
+
+
+def test_rollout_dynamics_shapes_and_learned_effect():
+    roll = [np.column_stack([np.linspace(0, 1, 30), np.zeros(30)]) for _ in range(3)]
+    dyn = RolloutDynamics.from_rollouts(roll, n_steps=10)
+    out = dyn.sample(np.zeros((2, 2)), 10, 4, np.random.default_rng(0))
+    assert out.shape == (2, 4, 10, 2)
+    np.testing.assert_allclose(out[:, :, -1, 0], 1.0, atol=0.05)
+
+
+def test_quick_is_the_same_models_and_code_path():
+    quick, full = make_config(True, None), make_config(False, None)
+    assert quick.model_key() == full.model_key() and quick.trials < full.trials
+    assert make_config(True, 3).trials == 3

@@ -1,0 +1,110 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from skillweave.core.episode import Episode
+from skillweave.core.validation import InvalidInputError
+from skillweave.scoring import GoalScoreEstimator, GSEConfig, coverage, mixture_nll, spearman
+
+torch.set_num_threads(1)
+
+
+def _vector_demo(T: int, rng, pause_at: float | None = None) -> Episode:
+    """A 2-D state moving along a line; ``pause_at`` makes the demo wait there (a different speed profile)."""
+    s = np.linspace(0, 1, T)
+    if pause_at is not None:
+        k = int(pause_at * T)
+        s = np.concatenate([s[:k], np.full(T // 2, s[k]), s[k:]])
+    x = np.stack([s, np.sin(2 * s)], 1) + rng.normal(0, 0.01, (len(s), 2))
+    return Episode({"observation.state": x})
+
+
+def _image_demo(T: int, rng, size: int = 16) -> Episode:
+    imgs = np.zeros((T, size, size, 3), np.uint8)
+    for t in range(T):
+        c = int(round(t / (T - 1) * (size - 4)))
+        imgs[t, 4:8, c : c + 4] = 255
+    return Episode({"observation.images.a": imgs, "observation.images.b": imgs[:, ::-1]})
+
+
+def test_vector_gse_ranks_held_out_progress():
+    rng = np.random.default_rng(0)
+    demos = [_vector_demo(T, rng) for T in (30, 45, 60, 38, 52)]
+    gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=60, n_mixtures=8))
+    rep = gse.fit(demos)
+    assert rep.epochs_run == 60 and not rep.stopped_early
+    held = _vector_demo(41, rng)
+    pred = gse.score(held["observation.state"])
+    assert pred.shape == (41,) and pred.min() >= 0 and pred.max() <= 1
+    assert spearman(pred, held.progress()) > 0.95
+    dist = gse.distribution(held["observation.state"])
+    assert dist.weights.shape == (41, 8)
+    np.testing.assert_allclose(dist.weights.sum(1), 1, atol=1e-5)
+    assert coverage(dist, held.progress(), 0.9) > 0.5
+
+
+def test_mdn_beats_unimodal_regressor_on_demos_of_different_speeds():
+    # Demos that pause at different points: the same state carries several progress labels.
+    rng = np.random.default_rng(1)
+    demos = [_vector_demo(40, rng, pause_at=p) for p in (0.2, 0.5, 0.8, 0.35, 0.65)]
+    held = [_vector_demo(40, rng, pause_at=p) for p in (0.3, 0.7)]
+    x = np.concatenate([h["observation.state"] for h in held])
+    y = np.concatenate([h.progress() for h in held])
+    nll = {}
+    for k in (1, 24):
+        gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=150, n_mixtures=k, seed=0))
+        gse.fit(demos)
+        nll[k] = mixture_nll(gse.distribution(x), y)
+    assert nll[24] < nll[1] - 0.2, nll
+
+
+def test_multi_camera_image_gse_save_load_roundtrip(tmp_path):
+    rng = np.random.default_rng(0)
+    demos = [_image_demo(T, rng) for T in (12, 16, 20)]
+    cfg = GSEConfig(feature_keys=("observation.images.a", "observation.images.b"), epochs=15, batch_size=16,
+                    feature_dim=16, n_mixtures=4, patience=3, val_fraction=0.2)
+    gse = GoalScoreEstimator(cfg)
+    rep = gse.fit(demos)
+    assert rep.epochs_run <= 15 and len(rep.val_loss) == rep.epochs_run
+    inputs = {k: demos[0][k] for k in cfg.feature_keys}
+    before = gse.score(inputs)
+    gse.save(tmp_path / "gse")
+    assert {p.name for p in (tmp_path / "gse").iterdir()} == {"config.json", "model.safetensors", "normalization.json"}
+    again = GoalScoreEstimator.load(tmp_path / "gse")
+    np.testing.assert_allclose(again.score(inputs), before, atol=1e-6)
+    with pytest.raises(InvalidInputError, match="pass a dict"):
+        again.score(demos[0]["observation.images.a"])
+
+
+def test_bad_inputs_name_the_problem(tmp_path):
+    rng = np.random.default_rng(0)
+    gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.images.a",), epochs=1, feature_dim=8))
+    with pytest.raises(InvalidInputError, match="empty"):
+        gse.fit([])
+    one = Episode({"observation.images.a": np.zeros((1, 16, 16, 3), np.uint8)})
+    with pytest.raises(InvalidInputError, match="single frame"):
+        gse.fit([_image_demo(10, rng), one])
+    gray = Episode({"observation.images.a": np.zeros((10, 16, 16, 1), np.uint8)})
+    with pytest.raises(InvalidInputError, match="per-frame shape"):
+        gse.fit([_image_demo(10, rng), gray])
+    with pytest.raises(InvalidInputError, match="NaN"):
+        bad = np.zeros((5, 16, 16, 3), np.float32)
+        bad[3, 0, 0, 0] = np.nan
+        Episode({"observation.images.a": bad})
+    gse.fit([_image_demo(10, rng), _image_demo(12, rng)])
+    with pytest.raises(InvalidInputError, match="does not match the trained shape"):
+        gse.score(np.zeros((2, 32, 32, 3), np.uint8))
+    with pytest.raises(InvalidInputError, match="NaN"):
+        x = np.zeros((2, 16, 16, 3), np.float32)
+        x[1] = np.nan
+        gse.score(x)
+    gse.save(tmp_path / "g")
+    cfg = json.loads((tmp_path / "g" / "config.json").read_text())
+    cfg["config"]["feature_dim"] = 12
+    (tmp_path / "g" / "config.json").write_text(json.dumps(cfg))
+    with pytest.raises(InvalidInputError, match="does not match model.safetensors"):
+        GoalScoreEstimator.load(tmp_path / "g")
+    with pytest.raises(InvalidInputError, match="no config.json"):
+        GoalScoreEstimator.load(tmp_path / "missing")

@@ -1,0 +1,64 @@
+import numpy as np
+import pytest
+
+from skillweave.compose.composer import run_activation
+from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.skills.dmp import DMPConfig, DMPModel
+from skillweave.skills.gear import (
+    DMPGearSkill,
+    GearKinematics,
+    GearSkillConfig,
+    MPSkill,
+    delta_to_env,
+    initiation,
+    mp_reference,
+    subtask_success,
+)
+
+
+@pytest.fixture(scope="module")
+def world():
+    env = GearAssemblyEnv(GearAssemblyConfig(render=False))
+    return env, GearKinematics(), GearSkillConfig()
+
+
+def test_initiation_sets_at_the_start(world):
+    env, _, cfg = world
+    obs, _ = env.reset(seed=0)
+    assert initiation("pick", cfg)(obs)
+    assert not initiation("move", cfg)(obs)
+    assert not initiation("insert", cfg)(obs)
+
+
+def test_mp_pick_then_move(world):
+    env, kin, cfg = world
+    obs, _ = env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    pick = MPSkill("MP_pick", "pick", kin, cfg)
+    obs, *_ = run_activation(pick, env, obs, rng, 300)
+    assert pick.result().status.value == "success" and subtask_success("pick", obs)
+    assert initiation("move", cfg)(obs) and not initiation("pick", cfg)(obs)
+    move = MPSkill("MP_move", "move", kin, cfg)
+    obs, *_ = run_activation(move, env, obs, rng, 300)
+    assert subtask_success("move", obs) and initiation("insert", cfg)(obs)
+
+
+def test_dmp_pick_learned_from_mp(world):
+    env, kin, cfg = world
+    refs = []
+    for seed in (5, 6):
+        obs, _ = env.reset(seed=seed)
+        refs.append(mp_reference(kin, "pick", obs, cfg))
+    T = int(np.median([len(r) for r in refs]))
+    dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=15)).fit(refs)
+    obs, _ = env.reset(seed=7)
+    sk = DMPGearSkill("DMP_pick", "pick", kin, cfg, dmp)
+    obs, *_ = run_activation(sk, env, obs, np.random.default_rng(0), 300)
+    assert subtask_success("pick", obs)
+
+
+def test_delta_to_env():
+    obs = {"observation.state": np.arange(16, dtype=np.float32)}
+    a = delta_to_env(np.r_[np.full(7, 0.1), 3.0], obs)
+    np.testing.assert_allclose(a[:7], np.arange(7) + 0.1)
+    assert a[7] == 1.0

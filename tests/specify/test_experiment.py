@@ -1,0 +1,27 @@
+import json
+
+from skillweave.experiments import specifications as E
+from skillweave.sweep import SweepBackend
+
+
+def test_tiny_reproduction_writes_every_key(tmp_path):
+    cfg = E.Config(seeds=1, per_scene=(1, 2), variants=("classifier", "irl"), n_train_scenes=2, n_test_scenes=2,
+                   model_steps=5, causal_z_per_scene=4, causal_permutations=50, interp_scenes=1,
+                   interp_weights=(0.0, 1.0), rules_examples=(3,), edit_steps=3)
+    E.run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
+    doc = json.loads((tmp_path / "specifications.json").read_text())
+    assert len(doc["accuracy"]["classifier"]["mean"]) == 2 and "q1" in doc["accuracy"]["irl"]
+    for t in ("careful", "normal", "aggressive"):
+        assert t in doc["editing"]
+        for o in ("none", "bowl", "plate", "cutlery", "glass"):
+            assert o in doc["causal"]["p_valid"][t]
+        for o in ("bowl", "plate", "cutlery", "glass"):
+            assert isinstance(doc["causal"]["links"][t][o], bool)
+            assert 0 < doc["causal"]["p_values"][t][o] <= 1
+    for p in ("user1", "user2", "user3"):
+        for th in ("T_min", "R_1", "R_2"):
+            r = doc["rules"][p][th]
+            assert r["min"] <= r["true"] <= r["max"]
+    for f in ("fig28_accuracy.png", "fig29_latent.png", "fig30_editing.png", "fig31_envelopes.png",
+              "table4_causal.png", "fig4_interpolation.png", "fig31_costmap_path.png"):
+        assert (tmp_path / f).exists()

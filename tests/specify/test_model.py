@@ -1,0 +1,72 @@
+import numpy as np
+import pytest
+import torch
+
+from skillweave.core.validation import InvalidInputError
+from skillweave.specify.bezier import bezier_path
+from skillweave.specify.model import SpecificationConfig, SpecificationData, SpecificationModel
+
+torch.set_num_threads(1)
+START, GOAL = np.array([0.08, 0.08]), np.array([0.92, 0.92])
+
+
+def _toy(rng, n_scenes=6, per_scene=12):
+    """Own-data style set: blank images, validity = the path bends up-left (user type 'left')."""
+    images = rng.integers(0, 255, size=(n_scenes, 100, 100, 3), dtype=np.uint8)
+    z = rng.uniform(0, 1, size=(n_scenes * per_scene, 2))
+    scene = np.repeat(np.arange(n_scenes), per_scene)
+    valid = z[:, 1] > z[:, 0]
+    trajs = list(bezier_path(z, START, GOAL, 30))
+    return images, scene, trajs, valid
+
+
+def test_fit_predict_edit_sample_save_load(tmp_path):
+    rng = np.random.default_rng(0)
+    images, scene, trajs, valid = _toy(rng)
+    cfg = SpecificationConfig(user_types=("left", "any"), steps=150, seed=0)
+    data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * len(valid), cfg)
+    model = SpecificationModel(cfg).fit(data)
+    test_z = rng.uniform(0.05, 0.95, size=(200, 2))
+    test_z = test_z[np.abs(test_z[:, 1] - test_z[:, 0]) > 0.1]
+    p = model.predict_proba(images[0], test_z, "left")
+    assert p.shape == (len(test_z),) and ((p >= 0) & (p <= 1)).all()
+    assert ((p > 0.5) == (test_z[:, 1] > test_z[:, 0])).mean() > 0.85
+    start = np.array([[0.8, 0.2]])
+    path = model.edit(images[0], start, "left", steps=30, lr=0.05)
+    assert path.shape == (31, 1, 2)
+    assert model.predict_proba(images[0], path[-1], "left")[0] > model.predict_proba(images[0], start, "left")[0]
+    zs, bundle = model.sample_valid(images[0], "left", 50, rng)
+    assert len(zs) > 0 and bundle.shape == (len(zs),)
+    assert (zs[:, 1] > zs[:, 0]).mean() > 0.8
+    blend = model.predict_proba(images[0], test_z, {"left": 0.5, "any": 0.5})
+    assert blend.shape == p.shape
+    model.save(tmp_path / "m")
+    assert (tmp_path / "m" / "config.json").exists() and (tmp_path / "m" / "model.safetensors").exists()
+    again = SpecificationModel.load(tmp_path / "m")
+    np.testing.assert_allclose(again.predict_proba(images[0], test_z, "left"), p, atol=1e-6)
+    traj_p = model.predict_trajectories(images[0], trajs[:3], "left")
+    assert traj_p.shape == (3,)
+
+
+def test_bad_input_is_explained():
+    rng = np.random.default_rng(1)
+    images, scene, trajs, valid = _toy(rng, 2, 3)
+    cfg = SpecificationConfig(user_types=("left",), steps=2)
+    with pytest.raises(InvalidInputError, match="start"):
+        SpecificationData.from_trajectories(images, scene, [t + 0.1 for t in trajs], valid, ["left"] * 6, cfg)
+    data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * 6, cfg)
+    model = SpecificationModel(cfg)
+    with pytest.raises(InvalidInputError, match="unknown user type"):
+        model.fit(SpecificationData(images, scene, data.z, valid, ["left"] * 5 + ["sloppy"]))
+    with pytest.raises(InvalidInputError, match="shape"):
+        model.predict_proba(images[:, :64, :64], data.z, "left")
+    with pytest.raises(InvalidInputError, match="unknown user type"):
+        model.predict_proba(images[0], data.z, "sloppy")
+    with pytest.raises(InvalidInputError, match="augment"):
+        SpecificationModel(SpecificationConfig(user_types=("left",), start=(0.0, 0.5), goal=(1.0, 0.5),
+                                               steps=1)).fit(data)
+    for variant, (a, b) in (("ae", (5.0, 0.0)), ("classifier", (0.0, 0.0))):
+        c = SpecificationConfig(variant=variant)
+        assert (c.alpha, c.beta) == (a, b)
+    with pytest.raises(InvalidInputError, match="variant"):
+        SpecificationConfig(variant="vae")
