@@ -9,8 +9,11 @@ from skillweave.data import DatasetReport, EpisodeRecorder, load_episodes, save_
 
 
 def _frame(t: int) -> dict[str, np.ndarray]:
-    return {"observation.state": np.full(3, float(t)), "observation.images.top": np.full((8, 8, 3), t, np.uint8),
-            "action": np.zeros(2, np.float32)}
+    return {
+        "observation.state": np.full(3, float(t)),
+        "observation.images.top": np.full((8, 8, 3), t, np.uint8),
+        "action": np.zeros(2, np.float32),
+    }
 
 
 def test_record_and_reload(tmp_path):

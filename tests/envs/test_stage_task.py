@@ -38,7 +38,7 @@ def test_grasp_carry_and_nominal_slot_is_not_enough():
         env.reset(seed=seed)
         st = {**env.get_state(), "gripper": list(NOMINAL_SLOT), "block": list(NOMINAL_SLOT), "held": True}
         env.reset(options={"state": st})
-        _, _, term, _, info = env.step(np.array([0, 0, 1.0]))
+        _, _, _term, _, info = env.step(np.array([0, 0, 1.0]))
         hits += info["success"]
     assert hits / 40 < 0.5
 

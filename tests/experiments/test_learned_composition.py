@@ -14,9 +14,16 @@ def test_tiny_run_writes_required_keys(tmp_path):
     base = lc.Config()
     cfg = replace(
         lc.make_config(quick=True, seeds=2),
-        n_bc_demos=20, n_dmp_demos=4, rollouts_per_skill=4, vae_max_frames=200, seeds_per_cell=2, nstep=3,
-        vae=replace(base.vae, epochs=2), policy=replace(base.policy, epochs=2),
-        dynamics=replace(base.dynamics, epochs=5), gse=replace(base.gse, epochs=10),
+        n_bc_demos=20,
+        n_dmp_demos=4,
+        rollouts_per_skill=4,
+        vae_max_frames=200,
+        seeds_per_cell=2,
+        nstep=3,
+        vae=replace(base.vae, epochs=2),
+        policy=replace(base.policy, epochs=2),
+        dynamics=replace(base.dynamics, epochs=5),
+        gse=replace(base.gse, epochs=10),
         gse_image=replace(base.gse_image, epochs=3),
         random_walk=replace(base.random_walk, seeds=2, rollouts_per_skill=10, dynamics_epochs=3),
     )

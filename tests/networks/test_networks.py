@@ -64,6 +64,6 @@ def test_mdn_fits_a_bimodal_target_better_than_one_gaussian():
             opt.zero_grad()
             loss.backward()
             opt.step()
-        return float(loss)
+        return float(loss.detach())
 
     assert fit(5) < fit(1) - 0.5

@@ -11,12 +11,16 @@ from skillweave.scoring import GoalScoreEstimator, GSEConfig, coverage, mixture_
 torch.set_num_threads(1)
 
 
-def _vector_demo(T: int, rng, pause_at: float | None = None) -> Episode:
-    """A 2-D state moving along a line; ``pause_at`` makes the demo wait there (a different speed profile)."""
-    s = np.linspace(0, 1, T)
-    if pause_at is not None:
-        k = int(pause_at * T)
-        s = np.concatenate([s[:k], np.full(T // 2, s[k]), s[k:]])
+def _vector_demo(T: int, rng, slow_first: bool | None = None) -> Episode:
+    """A 2-D state moving along a curve. ``slow_first`` True/False: the first/second half of the path
+    takes 75 % of the time, so the same state is reached at different normalised times."""
+    tau = np.linspace(0, 1, T)
+    if slow_first is None:
+        s = tau
+    elif slow_first:
+        s = np.where(tau < 0.75, tau / 0.75 * 0.5, 0.5 + (tau - 0.75) / 0.25 * 0.5)
+    else:
+        s = np.where(tau < 0.25, tau / 0.25 * 0.5, 0.5 + (tau - 0.25) / 0.75 * 0.5)
     x = np.stack([s, np.sin(2 * s)], 1) + rng.normal(0, 0.01, (len(s), 2))
     return Episode({"observation.state": x})
 
@@ -24,7 +28,7 @@ def _vector_demo(T: int, rng, pause_at: float | None = None) -> Episode:
 def _image_demo(T: int, rng, size: int = 16) -> Episode:
     imgs = np.zeros((T, size, size, 3), np.uint8)
     for t in range(T):
-        c = int(round(t / (T - 1) * (size - 4)))
+        c = round(t / (T - 1) * (size - 4))
         imgs[t, 4:8, c : c + 4] = 255
     return Episode({"observation.images.a": imgs, "observation.images.b": imgs[:, ::-1]})
 
@@ -46,15 +50,17 @@ def test_vector_gse_ranks_held_out_progress():
 
 
 def test_mdn_beats_unimodal_regressor_on_demos_of_different_speeds():
-    # Demos that pause at different points: the same state carries several progress labels.
+    # Slow-then-fast and fast-then-slow demos: mid-path states carry two progress labels (0.25 and 0.75).
     rng = np.random.default_rng(1)
-    demos = [_vector_demo(40, rng, pause_at=p) for p in (0.2, 0.5, 0.8, 0.35, 0.65)]
-    held = [_vector_demo(40, rng, pause_at=p) for p in (0.3, 0.7)]
+    demos = [_vector_demo(T, rng, slow_first=i % 2 == 0) for i, T in enumerate((40, 50, 60, 45, 55))]
+    held = [_vector_demo(48, rng, slow_first=True), _vector_demo(52, rng, slow_first=False)]
     x = np.concatenate([h["observation.state"] for h in held])
     y = np.concatenate([h.progress() for h in held])
     nll = {}
     for k in (1, 24):
-        gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=150, n_mixtures=k, seed=0))
+        gse = GoalScoreEstimator(
+            GSEConfig(feature_keys=("observation.state",), epochs=100, n_mixtures=k, input_noise=0.1)
+        )
         gse.fit(demos)
         nll[k] = mixture_nll(gse.distribution(x), y)
     assert nll[24] < nll[1] - 0.2, nll
@@ -63,8 +69,15 @@ def test_mdn_beats_unimodal_regressor_on_demos_of_different_speeds():
 def test_multi_camera_image_gse_save_load_roundtrip(tmp_path):
     rng = np.random.default_rng(0)
     demos = [_image_demo(T, rng) for T in (12, 16, 20)]
-    cfg = GSEConfig(feature_keys=("observation.images.a", "observation.images.b"), epochs=15, batch_size=16,
-                    feature_dim=16, n_mixtures=4, patience=3, val_fraction=0.2)
+    cfg = GSEConfig(
+        feature_keys=("observation.images.a", "observation.images.b"),
+        epochs=15,
+        batch_size=16,
+        feature_dim=16,
+        n_mixtures=4,
+        patience=3,
+        val_fraction=0.2,
+    )
     gse = GoalScoreEstimator(cfg)
     rep = gse.fit(demos)
     assert rep.epochs_run <= 15 and len(rep.val_loss) == rep.epochs_run
@@ -104,7 +117,7 @@ def test_bad_inputs_name_the_problem(tmp_path):
     cfg = json.loads((tmp_path / "g" / "config.json").read_text())
     cfg["config"]["feature_dim"] = 12
     (tmp_path / "g" / "config.json").write_text(json.dumps(cfg))
-    with pytest.raises(InvalidInputError, match="does not match model.safetensors"):
+    with pytest.raises(InvalidInputError, match=r"does not match model\.safetensors"):
         GoalScoreEstimator.load(tmp_path / "g")
-    with pytest.raises(InvalidInputError, match="no config.json"):
+    with pytest.raises(InvalidInputError, match=r"no config\.json"):
         GoalScoreEstimator.load(tmp_path / "missing")

@@ -24,8 +24,9 @@ def test_dmp_reproduces_shape_and_reaches_new_goals(tmp_path):
     new = m.rollout(np.array([0.2, 0.1]), np.array([0.7, -0.3]))
     assert np.linalg.norm(new[0] - [0.2, 0.1]) < 1e-9 and np.linalg.norm(new[-1] - [0.7, -0.3]) < 0.05
     m.save(tmp_path / "dmp")
-    np.testing.assert_allclose(DMPModel.load(tmp_path / "dmp").rollout(np.zeros(2), np.ones(2)),
-                               m.rollout(np.zeros(2), np.ones(2)))
+    np.testing.assert_allclose(
+        DMPModel.load(tmp_path / "dmp").rollout(np.zeros(2), np.ones(2)), m.rollout(np.zeros(2), np.ones(2))
+    )
 
 
 def test_dmp_skill_plays_plan_from_current_state():

@@ -29,8 +29,15 @@ def _episodes(n: int, rng, size: int = 16) -> list[Episode]:
 def test_bc_policy_learns_image_to_action_and_roundtrips(tmp_path):
     rng = np.random.default_rng(0)
     train, test = _episodes(40, rng), _episodes(5, rng)
-    cfg = NeuralPolicyConfig(image_key="observation.images.cam", epochs=25, feature_dim=32, latent_dim=8,
-                             hidden=(64,), batch_size=60, n_mixtures=3)
+    cfg = NeuralPolicyConfig(
+        image_key="observation.images.cam",
+        epochs=25,
+        feature_dim=32,
+        latent_dim=8,
+        hidden=(64,),
+        batch_size=60,
+        n_mixtures=3,
+    )
     pol = NeuralPolicy(cfg)
     rep = pol.fit(train)
     assert rep.train_loss[-1] < rep.train_loss[0]
@@ -60,8 +67,14 @@ def test_bc_policy_learns_image_to_action_and_roundtrips(tmp_path):
 
 def test_policy_with_state_input_and_bad_inputs():
     rng = np.random.default_rng(0)
-    cfg = NeuralPolicyConfig(image_key="observation.images.cam", state_key="observation.state", epochs=1,
-                             feature_dim=8, latent_dim=4, hidden=(8,))
+    cfg = NeuralPolicyConfig(
+        image_key="observation.images.cam",
+        state_key="observation.state",
+        epochs=1,
+        feature_dim=8,
+        latent_dim=4,
+        hidden=(8,),
+    )
     pol = NeuralPolicy(cfg)
     eps = _episodes(3, rng)
     pol.fit(eps)

@@ -70,3 +70,16 @@ def test_bad_input_is_explained():
         assert (c.alpha, c.beta) == (a, b)
     with pytest.raises(InvalidInputError, match="variant"):
         SpecificationConfig(variant="vae")
+
+
+def test_keypoint_head_and_variants_train():
+    rng = np.random.default_rng(2)
+    images, scene, trajs, valid = _toy(rng, 3, 4)
+    for head, variant in (("keypoints", "full"), ("flatten", "ae"), ("flatten", "classifier")):
+        cfg = SpecificationConfig(user_types=("left",), steps=3, encoder_head=head, variant=variant)
+        data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * 12, cfg)
+        model = SpecificationModel(cfg).fit(data)
+        assert model.encode(images).shape == (3, 15)
+        assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
+    with pytest.raises(InvalidInputError, match="encoder_head"):
+        SpecificationModel(SpecificationConfig(encoder_head="pool"))

@@ -97,14 +97,18 @@ class EpisodeRecorder:
         name = f"episode_{self._next:06d}.safetensors"
         path, tmp = self.root / name, self.root / (name + ".tmp")
         meta_json = json.dumps(episode.metadata)
-        save_file({k: np.ascontiguousarray(v) for k, v in episode.features.items()}, str(tmp),
-                  metadata={"skillweave.metadata": meta_json})
+        save_file(
+            {k: np.ascontiguousarray(v) for k, v in episode.features.items()},
+            str(tmp),
+            metadata={"skillweave.metadata": meta_json},
+        )
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
         _fsync_dir(self.root)
-        line = json.dumps({"file": name, "length": len(episode), "keys": sorted(episode.features),
-                           "metadata": episode.metadata})
+        line = json.dumps(
+            {"file": name, "length": len(episode), "keys": sorted(episode.features), "metadata": episode.metadata}
+        )
         with open(self.root / INDEX_FILE, "a") as f:
             f.write(line + "\n")
             f.flush()
@@ -140,9 +144,7 @@ class DatasetReport:
     skipped: list[str] = field(default_factory=list)
 
 
-def load_episodes(
-    root: str | Path, keys: Sequence[str] = (), report: DatasetReport | None = None
-) -> list[Episode]:
+def load_episodes(root: str | Path, keys: Sequence[str] = (), report: DatasetReport | None = None) -> list[Episode]:
     """Load and validate every indexed episode of a dataset folder.
 
     Orphan files (no index line: a crash between the file and its index line) and a torn last index

@@ -5,5 +5,12 @@ from skillweave.dynamics.metrics import nstep_errors
 from skillweave.dynamics.mlp import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.vae import VAE, VAEConfig, VAEStateEncoder
 
-__all__ = ["VAE", "AnalyticDynamics", "DynamicsTrainConfig", "MLPDynamics", "VAEConfig", "VAEStateEncoder",
-           "nstep_errors"]
+__all__ = [
+    "VAE",
+    "AnalyticDynamics",
+    "DynamicsTrainConfig",
+    "MLPDynamics",
+    "VAEConfig",
+    "VAEStateEncoder",
+    "nstep_errors",
+]

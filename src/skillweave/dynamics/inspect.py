@@ -26,14 +26,21 @@ def strided(seqs: Sequence[np.ndarray], stride: int, pad: int) -> list[np.ndarra
     return out
 
 
-def dynamics_error(model: MLPDynamics, latent_seqs: Sequence[np.ndarray], stride: int, n_steps: int,
-                   seed: int = 0) -> dict[str, Any]:
+def dynamics_error(
+    model: MLPDynamics, latent_seqs: Sequence[np.ndarray], stride: int, n_steps: int, seed: int = 0
+) -> dict[str, Any]:
     """n-step error (sample mean of 16) vs copy-last on held-out latent trajectories of the skill."""
     return nstep_errors(model, strided(latent_seqs, stride, n_steps), n_steps, 16, np.random.default_rng(seed))
 
 
-def plot_predictions(vae: VAE, models: dict[str, MLPDynamics], image_seqs: dict[str, np.ndarray], stride: int,
-                     n_steps: int, path: str | Path) -> Path:
+def plot_predictions(
+    vae: VAE,
+    models: dict[str, MLPDynamics],
+    image_seqs: dict[str, np.ndarray],
+    stride: int,
+    n_steps: int,
+    path: str | Path,
+) -> Path:
     """Per skill: a row of real frames every ``stride`` steps and a row of decoded predicted futures."""
     import matplotlib
 
@@ -41,8 +48,9 @@ def plot_predictions(vae: VAE, models: dict[str, MLPDynamics], image_seqs: dict[
     import matplotlib.pyplot as plt
 
     names = list(models)
-    fig, axes = plt.subplots(2 * len(names), n_steps + 1, figsize=(1.3 * (n_steps + 1), 2.6 * len(names)),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        2 * len(names), n_steps + 1, figsize=(1.3 * (n_steps + 1), 2.6 * len(names)), squeeze=False
+    )
     for r, name in enumerate(names):
         imgs = image_seqs[name]
         imgs = np.concatenate([imgs, np.repeat(imgs[-1:], n_steps * stride, axis=0)])
@@ -84,8 +92,14 @@ def main(args: argparse.Namespace) -> int:
     err = dynamics_error(model, latents, args.stride, args.n_steps)
     args.out.mkdir(parents=True, exist_ok=True)
     name = args.dynamics.name
-    plot_predictions(vae, {name: model}, {name: episodes[0][args.image_key]}, args.stride, args.n_steps,
-                     args.out / "dynamics-predictions.png")
+    plot_predictions(
+        vae,
+        {name: model},
+        {name: episodes[0][args.image_key]},
+        args.stride,
+        args.n_steps,
+        args.out / "dynamics-predictions.png",
+    )
     (args.out / "dynamics-metrics.json").write_text(json.dumps(err, indent=2))
     print(json.dumps(err, indent=2))
     print(f"wrote {args.out / 'dynamics-predictions.png'}")

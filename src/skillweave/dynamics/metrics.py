@@ -30,5 +30,8 @@ def nstep_errors(
         return {"learned": float("nan"), "copy_last": float("nan"), "n_starts": 0}
     s, y = np.stack(starts), np.stack(targets)
     pred = np.asarray(dynamics.sample(s, n_steps, n_samples, rng))[:, :, -1].mean(axis=1)
-    return {"learned": float(np.linalg.norm(pred - y, axis=1).mean()),
-            "copy_last": float(np.linalg.norm(s - y, axis=1).mean()), "n_starts": len(s)}
+    return {
+        "learned": float(np.linalg.norm(pred - y, axis=1).mean()),
+        "copy_last": float(np.linalg.norm(s - y, axis=1).mean()),
+        "n_starts": len(s),
+    }

@@ -10,7 +10,7 @@ compared with the real next frame, which keeps the predicted latents decodable.
 
 from __future__ import annotations
 
-import dataclasses
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,7 +61,9 @@ class MLPDynamics:
         seed: initialisation seed.
     """
 
-    def __init__(self, latent_dim: int, hidden: int = 64, n_layers: int = 2, n_mixtures: int = 1, seed: int = 0) -> None:
+    def __init__(
+        self, latent_dim: int, hidden: int = 64, n_layers: int = 2, n_mixtures: int = 1, seed: int = 0
+    ) -> None:
         if latent_dim < 1 or hidden < 1 or n_layers < 1 or n_mixtures < 1:
             raise InvalidInputError("MLPDynamics needs latent_dim, hidden, n_layers, n_mixtures >= 1")
         self.latent_dim, self.hidden, self.n_layers, self.n_mixtures = latent_dim, hidden, n_layers, n_mixtures
@@ -70,7 +72,7 @@ class MLPDynamics:
         sizes = [d] + [hidden] * n_layers + [k * (1 + 2 * d)]
         self.weights: list[np.ndarray] = []
         self.biases: list[np.ndarray] = []
-        for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        for i, (a, b) in enumerate(itertools.pairwise(sizes)):
             scale = (1.0 if i < n_layers else 0.1) / np.sqrt(a)
             self.weights.append((rng.standard_normal((a, b)) * scale).astype(np.float32))
             self.biases.append(np.zeros(b, np.float32))
@@ -180,8 +182,9 @@ class MLPDynamics:
         s1 = check_finite(next_states, "dynamics next states").astype(np.float32)
         d = self.latent_dim
         if s.ndim != 2 or s.shape[1] != d or s1.shape != s.shape:
-            raise InvalidInputError(f"dynamics transitions need states and next states of shape (N, {d}); "
-                                    f"got {s.shape} and {s1.shape}")
+            raise InvalidInputError(
+                f"dynamics transitions need states and next states of shape (N, {d}); got {s.shape} and {s1.shape}"
+            )
         if len(s) < 2:
             raise InvalidInputError("MLPDynamics.fit needs at least 2 transitions")
         use_dec = decoder is not None and cfg.decoder_weight > 0
@@ -201,7 +204,7 @@ class MLPDynamics:
             for p in decoder.parameters():
                 p.requires_grad_(False)
         perm = torch.from_numpy(np.random.default_rng(cfg.seed).permutation(len(s)))
-        n_val = int(round(cfg.val_fraction * len(s))) if cfg.patience is not None else 0
+        n_val = round(cfg.val_fraction * len(s)) if cfg.patience is not None else 0
         val, train = perm[:n_val], perm[n_val:]
 
         def losses(rows: torch.Tensor) -> torch.Tensor:
@@ -223,10 +226,18 @@ class MLPDynamics:
 
         try:
             self.report = train_minibatch(
-                [mod], lambda idx: losses(train[idx]), len(train), epochs=cfg.epochs, batch_size=cfg.batch_size,
-                lr=cfg.lr, weight_decay=cfg.weight_decay, seed=cfg.seed,
+                [mod],
+                lambda idx: losses(train[idx]),
+                len(train),
+                epochs=cfg.epochs,
+                batch_size=cfg.batch_size,
+                lr=cfg.lr,
+                weight_decay=cfg.weight_decay,
+                seed=cfg.seed,
                 val_fn=(lambda: float(losses(val))) if n_val else None,
-                patience=cfg.patience if n_val else None, desc="dynamics", progress=progress,
+                patience=cfg.patience if n_val else None,
+                desc="dynamics",
+                progress=progress,
             )
         finally:
             if use_dec:
@@ -241,10 +252,17 @@ class MLPDynamics:
         """Write ``config.json`` + ``model.safetensors`` (weights and normalisation)."""
         t = {f"w{i}": torch.from_numpy(w) for i, w in enumerate(self.weights)}
         t |= {f"b{i}": torch.from_numpy(b) for i, b in enumerate(self.biases)}
-        t |= {"in_mean": torch.from_numpy(self.in_mean), "in_std": torch.from_numpy(self.in_std),
-              "out_scale": torch.from_numpy(self.out_scale)}
-        cfg = {"latent_dim": self.latent_dim, "hidden": self.hidden, "n_layers": self.n_layers,
-               "n_mixtures": self.n_mixtures}
+        t |= {
+            "in_mean": torch.from_numpy(self.in_mean),
+            "in_std": torch.from_numpy(self.in_std),
+            "out_scale": torch.from_numpy(self.out_scale),
+        }
+        cfg = {
+            "latent_dim": self.latent_dim,
+            "hidden": self.hidden,
+            "n_layers": self.n_layers,
+            "n_mixtures": self.n_mixtures,
+        }
         return save_checkpoint(directory, "MLPDynamics", cfg, t)
 
     @classmethod
@@ -252,11 +270,15 @@ class MLPDynamics:
         """Load a model written by :meth:`save`; a config that does not match the weights is an error."""
         meta, t = load_checkpoint(directory, "MLPDynamics")
         m = cls(**meta)
-        for name, ref in [(f"w{i}", w) for i, w in enumerate(m.weights)] + [(f"b{i}", b) for i, b in enumerate(m.biases)]:
+        for name, ref in [(f"w{i}", w) for i, w in enumerate(m.weights)] + [
+            (f"b{i}", b) for i, b in enumerate(m.biases)
+        ]:
             if name not in t or tuple(t[name].shape) != ref.shape:
                 got = tuple(t[name].shape) if name in t else "missing"
-                raise InvalidInputError(f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
-                                        f"{ref.shape}, model.safetensors has {got}")
+                raise InvalidInputError(
+                    f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
+                    f"{ref.shape}, model.safetensors has {got}"
+                )
         m.weights = [t[f"w{i}"].numpy() for i in range(len(m.weights))]
         m.biases = [t[f"b{i}"].numpy() for i in range(len(m.biases))]
         m.in_mean, m.in_std, m.out_scale = (t[k].numpy() for k in ("in_mean", "in_std", "out_scale"))

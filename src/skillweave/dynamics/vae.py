@@ -113,8 +113,18 @@ class VAE:
             kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(1)
             return (rec + cfg.beta * kl).mean() / target[0].numel()
 
-        self.report = train_minibatch([net], loss, len(x), epochs=cfg.epochs, batch_size=cfg.batch_size, lr=cfg.lr,
-                                      weight_decay=cfg.weight_decay, seed=cfg.seed, desc="VAE", progress=progress)
+        self.report = train_minibatch(
+            [net],
+            loss,
+            len(x),
+            epochs=cfg.epochs,
+            batch_size=cfg.batch_size,
+            lr=cfg.lr,
+            weight_decay=cfg.weight_decay,
+            seed=cfg.seed,
+            desc="VAE",
+            progress=progress,
+        )
         return self.report
 
     def image_tensor(self, images: np.ndarray) -> torch.Tensor:

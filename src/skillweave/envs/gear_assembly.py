@@ -71,7 +71,7 @@ class GearAssemblyConfig:
     cameras: tuple[str, ...] = CAMERAS
     control_hz: float = 20.0
     max_steps: int = 400
-    gear_spread: tuple[float, float] = (0.015, 0.010)
+    gear_spread: tuple[float, float] = (0.010, 0.010)
     peg_spread: tuple[float, float] = (0.03, 0.03)
     q0_noise: float = 0.03
     render: bool = True

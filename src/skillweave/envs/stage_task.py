@@ -52,16 +52,18 @@ class StageTaskConfig:
 class StageTaskEnv(gym.Env):
     """Pick → transport → insert; see module docstring."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012  (Gymnasium convention)
 
     def __init__(self, config: StageTaskConfig | None = None, render_mode: str | None = "rgb_array", **kwargs: Any):
         self.config = config or StageTaskConfig(**kwargs)
         s = self.config.image_size
         self.render_mode = render_mode
-        self.observation_space = gym.spaces.Dict({
-            STATE_KEY: gym.spaces.Box(0.0, 1.0, (5,), np.float64),
-            IMAGE_KEY: gym.spaces.Box(0, 255, (s, s, 3), np.uint8),
-        })
+        self.observation_space = gym.spaces.Dict(
+            {
+                STATE_KEY: gym.spaces.Box(0.0, 1.0, (5,), np.float64),
+                IMAGE_KEY: gym.spaces.Box(0, 255, (s, s, 3), np.uint8),
+            }
+        )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         # pixel centres in workspace units; row 0 is the top (y = 1)
         c = (np.arange(s) + 0.5) / s
@@ -75,8 +77,13 @@ class StageTaskEnv(gym.Env):
     # -- state -----------------------------------------------------------------------------------------
     def get_state(self) -> dict[str, Any]:
         """The full simulator state (including the hidden slot position)."""
-        return {"gripper": self.gripper.tolist(), "block": self.block.tolist(), "slot": self.slot.tolist(),
-                "held": self.held, "steps": self.steps}
+        return {
+            "gripper": self.gripper.tolist(),
+            "block": self.block.tolist(),
+            "slot": self.slot.tolist(),
+            "held": self.held,
+            "steps": self.steps,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -158,9 +165,14 @@ def transport_waypoints(start: np.ndarray, goal: np.ndarray, arc_height: float, 
     return line + np.array([0.0, arc_height]) * np.sin(np.pi * s)
 
 
-def demonstrate(env: StageTaskEnv, rng: np.random.Generator, config: DemonstratorConfig | None = None,
-                seed: int | None = None, stages: tuple[str, ...] = ("reach", "transport", "insert"),
-                options: dict[str, Any] | None = None) -> Episode:
+def demonstrate(
+    env: StageTaskEnv,
+    rng: np.random.Generator,
+    config: DemonstratorConfig | None = None,
+    seed: int | None = None,
+    stages: tuple[str, ...] = ("reach", "transport", "insert"),
+    options: dict[str, Any] | None = None,
+) -> Episode:
     """Run the scripted demonstrator (privileged: it sees the slot) and record an :class:`Episode`.
 
     Features: ``observation.state``, ``observation.images.top``, ``action`` (the action taken at each
@@ -174,8 +186,14 @@ def demonstrate(env: StageTaskEnv, rng: np.random.Generator, config: Demonstrato
 
     def record(action: np.ndarray, stage: int) -> bool:
         nonlocal obs
-        frames.append({STATE_KEY: obs[STATE_KEY], IMAGE_KEY: obs[IMAGE_KEY],
-                       "action": action.astype(np.float32), "stage": np.array(stage, np.int64)})
+        frames.append(
+            {
+                STATE_KEY: obs[STATE_KEY],
+                IMAGE_KEY: obs[IMAGE_KEY],
+                "action": action.astype(np.float32),
+                "stage": np.array(stage, np.int64),
+            }
+        )
         obs, _, term, trunc, _ = env.step(action)
         return term or trunc
 
@@ -205,8 +223,16 @@ def demonstrate(env: StageTaskEnv, rng: np.random.Generator, config: Demonstrato
                 break
     if "insert" in stages and not done:
         done = go(e.slot.copy(), rng.uniform(*cfg.speed_range), 1.0, 2)
-    frames.append({STATE_KEY: obs[STATE_KEY], IMAGE_KEY: obs[IMAGE_KEY],
-                   "action": np.zeros(3, np.float32), "stage": np.array(frames[-1]["stage"] if frames else 0)})
+    frames.append(
+        {
+            STATE_KEY: obs[STATE_KEY],
+            IMAGE_KEY: obs[IMAGE_KEY],
+            "action": np.zeros(3, np.float32),
+            "stage": np.array(frames[-1]["stage"] if frames else 0),
+        }
+    )
     feats = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
-    return Episode(feats, {"seed": seed, "success": bool(np.abs(e.block - e.slot).max() < env.config.tolerance),
-                           "slot": e.slot.tolist()})
+    return Episode(
+        feats,
+        {"seed": seed, "success": bool(np.abs(e.block - e.slot).max() < env.config.tolerance), "slot": e.slot.tolist()},
+    )

@@ -57,15 +57,16 @@ class Config:
     n_demos: int = 50
     n_gse_demos: int = 5
     n_dmp_refs: int = 5
-    n_dyn_rollouts: int = 6
+    n_dyn_rollouts: int = 10
     heads: tuple[str, ...] = ("small", "resnet18", "resnet50")
     image_size: int = 64
-    cnn_epochs: dict[str, int] = field(default_factory=lambda: {"pick": 8, "move": 10, "insert": 25})
+    cnn_epochs: dict[str, int] = field(default_factory=lambda: {"pick": 8, "move": 10, "insert": 60})
+    cnn_vae_weight: dict[str, float] = field(default_factory=lambda: {"pick": 0.5, "move": 0.5, "insert": 0.1})
     cnn_frame_stride: dict[str, int] = field(default_factory=lambda: {"pick": 2, "move": 1, "insert": 1})
     head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 10, "resnet50": 6})
     resnet_width: int = 16
-    vae_epochs: int = 10
-    vae_frame_stride: int = 4
+    vae_epochs: int = 8
+    vae_frame_stride: int = 8
     gse_epochs: int = 150
     latent_dim: int = 8
     horizon: int = 10
@@ -104,10 +105,10 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     A hash covers the artifact's own settings and the hashes of its inputs, so changing e.g. the CNN
     epochs retrains the CNNs and what was learned from their rollouts, but reuses demonstrations and VAEs.
     """
-    demo = _h("demos-v2", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0)
+    demo = _h("demos-v3", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0)
     vae = _h(demo, cfg.latent_dim, cfg.vae_epochs, cfg.vae_frame_stride)
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
-                       cfg.cnn_frame_stride.get(t, 1))
+                       cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width)
            for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
     dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0)
     dyn = _h(vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
@@ -239,15 +240,16 @@ class RolloutDynamics:
     """D_ω learned from the skill's own rollouts: a nearest-neighbour model of phase-subsampled transitions.
 
     Each recorded activation (planning states, (T, d)) is resampled at n+1 evenly spaced phases; a step
-    from state s draws one of the k nearest recorded states and applies its recorded transition.
+    from state s draws one of the k nearest recorded states and applies its recorded transition, so the
+    expectation over samples weighs the outcomes of the k most similar recorded activations.
     """
 
-    def __init__(self, sources: np.ndarray, deltas: np.ndarray, k: int = 3) -> None:
+    def __init__(self, sources: np.ndarray, deltas: np.ndarray, k: int = 5) -> None:
         self.sources, self.deltas, self.k = np.asarray(sources), np.asarray(deltas), k
         self.scale = self.sources.std(0) + 1e-6
 
     @classmethod
-    def from_rollouts(cls, rollouts: list[np.ndarray], n_steps: int, k: int = 3) -> RolloutDynamics:
+    def from_rollouts(cls, rollouts: list[np.ndarray], n_steps: int, k: int = 5) -> RolloutDynamics:
         src, dst = [], []
         for r in rollouts:
             idx = np.linspace(0, len(r) - 1, n_steps + 1).round().astype(int)
@@ -497,7 +499,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         extra = {"encoder_kwargs": {"width": cfg.resnet_width}} if head != "small" else {}
         pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
                                               state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
-                                              latent_dim=16, vae_weight=0.5, **extra))
+                                              latent_dim=16, vae_weight=cfg.cnn_vae_weight[task], **extra))
         pol.fit(eps, progress=backend.progress)
         pol.save(d)
     log["durations"]["cnn_s"] = time.perf_counter() - t0
@@ -577,7 +579,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         for t in TASKS:
             cells += [{"kind": "subtask", "method": meth, "task": t, "seed": s} for s in seeds]
         cells += [{"kind": "full", "method": meth, "task": "full", "seed": s} for s in seeds]
-    cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "record": s == 0} for s in seeds]
+    cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "record": True} for s in seeds]
     heads = usable_heads(cfg)
     for h in heads[1:]:
         cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h} for s in seeds]
@@ -611,8 +613,14 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         ins = [r for r in rows if r["kind"] == "subtask" and r["method"] == "CNN" and r["task"] == "insert"]
         table1[h] = {"insert": frac(ins),
                      "full": frac([r for r in rows if r["kind"] == "composed"])}
-    violations = {f"{r['method']}_{r['task']}": r.get("message", "") for r in main
-                  if r.get("status") == "violation"}
+    # Table 2's "*": trials the safety shield stopped, per method and sub-task
+    violations: dict[str, dict[str, int]] = {}
+    for r in main:
+        st = r.get("status")
+        hit = st == "violation" or (isinstance(st, list) and "violation" in st)
+        if hit:
+            violations.setdefault(r["method"], {}).setdefault(r["task"], 0)
+            violations[r["method"]][r["task"]] += 1
     sequences = [r["sequence"] for r in comp]
     expected = ["MP_pick", "MP_move", "CNN_insert"]
     results = {
@@ -631,7 +639,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             "CNN_insert>=0.9": (table2["CNN"]["insert"] or 0) >= 0.9,
         },
     }
-    rec = next((r for r in comp if "frames_head" in r), None)
+    # Fig 20 and the strip show the first successful composed run (else the first one)
+    rec = next((r for r in comp if "frames_head" in r and r["success"]), None) or next(
+        (r for r in comp if "frames_head" in r), None)
     if rec is not None:
         results["fig20"] = _fig20(rec, models, cfg, out_dir)
     log["durations"]["total_s"] = time.perf_counter() - t_all
@@ -664,7 +674,10 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
         ax.plot(v, label=f"{k} camera" if k != "both" else "head + wrist (composer)")
     ax.set_xlabel("control step")
     ax.set_ylabel("goal score")
-    ax.set_title(f"Fig 20: goal score during a composed run ({' → '.join(rec['sequence'])})", fontsize=8)
+    import textwrap
+
+    title = f"Fig 20: goal score along composed run (seed {rec['seed']}): {' → '.join(rec['sequence'])}"
+    ax.set_title("\n".join(textwrap.wrap(title, 100)), fontsize=7)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out_dir / f"{NAME}_fig20.png", dpi=120)
@@ -675,4 +688,4 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
 
     Image.fromarray(strip).resize((strip.shape[1] * 2, strip.shape[0] * 2), Image.NEAREST).save(
         out_dir / f"{NAME}_strip.png")
-    return {k: v.tolist() for k, v in traces.items()}
+    return {"seed": rec["seed"], "sequence": rec["sequence"], **{k: v.tolist() for k, v in traces.items()}}

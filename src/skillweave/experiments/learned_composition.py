@@ -50,8 +50,8 @@ from skillweave.sweep import SweepBackend, run_cells
 
 NAME = "learned-composition"
 LATENT_KEY = "observation.latent"
-HOVER_POINT = np.array([0.85, 0.85])
-SKILL_NAMES = ("planner_reach", "dmp_transport", "cnn_insert", "dmp_retreat", "planner_hover")
+HOME_POINT = np.array([0.15, 0.15])
+SKILL_NAMES = ("planner_reach", "dmp_transport", "cnn_insert", "dmp_retreat", "planner_home")
 
 
 @dataclass(frozen=True)
@@ -78,29 +78,41 @@ class Config:
     n_heldout_demos: int = 5
     n_bc_demos: int = 200
     n_dmp_demos: int = 20
-    rollouts_per_skill: int = 40
+    rollouts_per_skill: int = 100
     heldout_rollout_fraction: float = 0.2
     vae_max_frames: int = 1000
     dynamics_stride: int = 3
     nstep: int = 5
     env: StageTaskConfig = field(default_factory=StageTaskConfig)
-    vae: VAEConfig = field(default_factory=lambda: VAEConfig(
-        latent_dim=8, feature_dim=64, epochs=30, beta=0.1, recon_sigma=0.05, foreground_weight=10.0,
-        batch_size=32, decoder="conv"))
-    gse: GSEConfig = field(default_factory=lambda: GSEConfig(feature_keys=(LATENT_KEY,), epochs=200, input_noise=0.2))
+    vae: VAEConfig = field(
+        default_factory=lambda: VAEConfig(
+            latent_dim=8,
+            feature_dim=64,
+            epochs=30,
+            beta=0.1,
+            recon_sigma=0.05,
+            foreground_weight=10.0,
+            batch_size=32,
+            decoder="conv",
+        )
+    )
+    gse: GSEConfig = field(default_factory=lambda: GSEConfig(feature_keys=(LATENT_KEY,), epochs=200, input_noise=0.3))
     gse_image: GSEConfig = field(
         default_factory=lambda: GSEConfig(feature_keys=(IMAGE_KEY,), epochs=100, patience=10, val_fraction=0.15)
     )
     policy: NeuralPolicyConfig = field(
         default_factory=lambda: NeuralPolicyConfig(image_key=IMAGE_KEY, epochs=20, latent_dim=16, batch_size=64)
     )
-    dynamics: DynamicsTrainConfig = field(default_factory=lambda: DynamicsTrainConfig(epochs=100))
-    dynamics_hidden: int = 64
+    dynamics: DynamicsTrainConfig = field(default_factory=lambda: DynamicsTrainConfig(epochs=150))
+    dynamics_hidden: int = 128
     dynamics_mixtures: int = 1
     composer: ComposerConfig = field(
-        default_factory=lambda: ComposerConfig(horizon=10, n_samples=16, max_activations=15,
-                                               max_steps_per_activation=80, no_applicable="stop")
+        default_factory=lambda: ComposerConfig(
+            horizon=10, n_samples=16, max_activations=15, max_steps_per_activation=80, no_applicable="stop"
+        )
     )
+    insert_rollouts: int = 120
+    goal_margin: float = 0.05
     insert_max_steps: int = 30
     insert_domain: float = 0.2
     seeds_per_cell: int = 25
@@ -133,27 +145,68 @@ def _to_velocity(speed: float):
     return to_env
 
 
-def build_skills(models: Path, cfg: Config, with_dynamics: bool = True, hover_anywhere: bool = False) -> list[Skill]:
+def build_skills(models: Path, cfg: Config, with_dynamics: bool = True) -> list[Skill]:
     """The library: planner (reach), DMP (transport), CNN (insert) and two distractors: a DMP that carries
-    the block back (retreat) and a planner that parks it top right (hover; with ``hover_anywhere`` it may
-    also start without the block — an ablation where the GSE's extrapolation lures the composer)."""
+    the block back (retreat) and a planner that returns the gripper home (with the block if held)."""
     v = cfg.env.max_speed
     to_env = _to_velocity(v)
     dyn = {n: MLPDynamics.load(models / "dynamics" / n) if with_dynamics else None for n in SKILL_NAMES}
     policy = NeuralPolicy.load(models / "cnn_insert")
+    retreat = DMPModel.load(models / "dmp_retreat")
+
+    def away_from(goal: np.ndarray):
+        # a skill started at its own goal has nothing to do: its domain excludes the goal region
+        return lambda s: bool(np.abs(s[STATE_KEY][:2] - goal).max() > cfg.goal_margin)
+
     return [
-        WaypointPlannerSkill("planner_reach", 2, lambda s: s[STATE_KEY][2:4], v, dims=[0, 1], to_env=to_env,
-                             can_start=lambda s: not _held(s), done=_held, dynamics=dyn["planner_reach"]),
-        DMPSkill("dmp_transport", DMPModel.load(models / "dmp_transport"), goal=NOMINAL_SLOT, dims=[0, 1],
-                 to_env=to_env, can_start=_held, dynamics=dyn["dmp_transport"]),
-        NeuralSkill("cnn_insert", policy, -1.0, 1.0,
-                    to_env=lambda a, s: np.array([a[0], a[1], 1.0], np.float32),
-                    can_start=lambda s: _held(s) and np.abs(s[STATE_KEY][:2] - NOMINAL_SLOT).max() < cfg.insert_domain,
-                    max_steps=cfg.insert_max_steps, dynamics=dyn["cnn_insert"]),
-        DMPSkill("dmp_retreat", DMPModel.load(models / "dmp_retreat"), dims=[0, 1], to_env=to_env,
-                 can_start=_held, dynamics=dyn["dmp_retreat"]),
-        WaypointPlannerSkill("planner_hover", 2, lambda s: HOVER_POINT, v, dims=[0, 1], to_env=to_env,
-                             can_start=None if hover_anywhere else _held, dynamics=dyn["planner_hover"]),
+        WaypointPlannerSkill(
+            "planner_reach",
+            2,
+            lambda s: s[STATE_KEY][2:4],
+            v,
+            dims=[0, 1],
+            to_env=to_env,
+            can_start=lambda s: not _held(s),
+            done=_held,
+            dynamics=dyn["planner_reach"],
+        ),
+        DMPSkill(
+            "dmp_transport",
+            DMPModel.load(models / "dmp_transport"),
+            goal=NOMINAL_SLOT,
+            dims=[0, 1],
+            to_env=to_env,
+            dynamics=dyn["dmp_transport"],
+            can_start=lambda s: _held(s) and away_from(NOMINAL_SLOT)(s),
+        ),
+        NeuralSkill(
+            "cnn_insert",
+            policy,
+            -1.0,
+            1.0,
+            to_env=lambda a, s: np.array([a[0], a[1], 1.0], np.float32),
+            can_start=lambda s: _held(s) and np.abs(s[STATE_KEY][:2] - NOMINAL_SLOT).max() < cfg.insert_domain,
+            max_steps=cfg.insert_max_steps,
+            dynamics=dyn["cnn_insert"],
+        ),
+        DMPSkill(
+            "dmp_retreat",
+            retreat,
+            dims=[0, 1],
+            to_env=to_env,
+            can_start=lambda s: _held(s) and away_from(retreat.demo_goal)(s),
+            dynamics=dyn["dmp_retreat"],
+        ),
+        WaypointPlannerSkill(
+            "planner_home",
+            2,
+            lambda s: HOME_POINT,
+            v,
+            dims=[0, 1],
+            to_env=to_env,
+            can_start=away_from(HOME_POINT),
+            dynamics=dyn["planner_home"],
+        ),
     ]
 
 
@@ -212,7 +265,7 @@ def _skill_start(name: str, env: StageTaskEnv, rng: np.random.Generator, seed: i
     s = env.get_state()
     if name == "planner_reach":
         return s
-    if name in ("dmp_transport", "dmp_retreat") or (name == "planner_hover" and rng.random() < 0.5):
+    if name in ("dmp_transport", "dmp_retreat") or (name == "planner_home" and rng.random() < 0.5):
         if name == "dmp_retreat" and rng.random() < 0.5:
             g = NOMINAL_SLOT + rng.uniform(-0.05, 0.05, 2)
         else:
@@ -221,7 +274,7 @@ def _skill_start(name: str, env: StageTaskEnv, rng: np.random.Generator, seed: i
     if name == "cnn_insert":
         g = NOMINAL_SLOT + rng.uniform(-0.06, 0.06, 2)
         return {**s, "gripper": g.tolist(), "block": g.tolist(), "held": True}
-    return s  # hover without the block
+    return s  # going home without the block
 
 
 def _rollouts(skills: list[Skill], cfg: Config, rng: np.random.Generator) -> dict[str, list[np.ndarray]]:
@@ -230,7 +283,7 @@ def _rollouts(skills: list[Skill], cfg: Config, rng: np.random.Generator) -> dic
     out: dict[str, list[np.ndarray]] = {}
     for k, skill in enumerate(skills):
         seqs = []
-        for i in range(cfg.rollouts_per_skill):
+        for i in range(cfg.insert_rollouts if skill.name == "cnn_insert" else cfg.rollouts_per_skill):
             seed = 70_000 + 1000 * k + i
             state = _skill_start(skill.name, env.unwrapped, rng, seed)  # type: ignore[arg-type]
             obs, _ = env.reset(seed=seed, options={"state": state})
@@ -271,8 +324,12 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
     policy = NeuralPolicy(cfg.policy)
     rep = policy.fit(bc)
     policy.save(models / "cnn_insert")
-    log["policy"] = {"frames": int(sum(len(e) for e in bc)), "seconds": rep.seconds, "epochs": rep.epochs_run,
-                     "final_loss": rep.train_loss[-1]}
+    log["policy"] = {
+        "frames": int(sum(len(e) for e in bc)),
+        "seconds": rep.seconds,
+        "epochs": rep.epochs_run,
+        "final_loss": rep.train_loss[-1],
+    }
     dcfg = DMPConfig(execution_time=1.0, dt=0.02)
     DMPModel(2, dcfg).fit(trajs).save(models / "dmp_transport")
     DMPModel(2, dcfg).fit([t[::-1] for t in trajs]).save(models / "dmp_retreat")
@@ -292,16 +349,17 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
     dyn_eval: dict[str, Any] = {}
     for name, seqs in rollouts.items():
         z = [vae.encode(s) for s in seqs]
-        n_held = max(1, int(round(cfg.heldout_rollout_fraction * len(z))))
+        n_held = max(1, round(cfg.heldout_rollout_fraction * len(z)))
         train_z, held_z = z[n_held:], z[:n_held]
         s, s1, _ = _transitions(train_z, cfg.dynamics_stride)
-        m = MLPDynamics(cfg.vae.latent_dim, cfg.dynamics_hidden, n_mixtures=cfg.dynamics_mixtures,
-                        seed=cfg.data_seed)
+        m = MLPDynamics(cfg.vae.latent_dim, cfg.dynamics_hidden, n_mixtures=cfg.dynamics_mixtures, seed=cfg.data_seed)
         m.fit(s, s1, cfg.dynamics)
         m.save(models / "dynamics" / name)
         dyn_eval[name] = {"held_latents": held_z, "held_images": seqs[:n_held]}
-        save_episodes(models.parent / "data" / "rollouts" / name,
-                      [Episode({IMAGE_KEY: im}, {"skill": name}) for im in seqs[:n_held]])
+        save_episodes(
+            models.parent / "data" / "rollouts" / name,
+            [Episode({IMAGE_KEY: im}, {"skill": name}) for im in seqs[:n_held]],
+        )
     log["dynamics_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -316,11 +374,22 @@ def train_models(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, An
     img_gse = GoalScoreEstimator(cfg.gse_image)
     rep = img_gse.fit([Episode({IMAGE_KEY: e[IMAGE_KEY]}) for e in train_demos])
     img_gse.save(models / "gse_image")
-    log["gse_image"] = {"seconds": rep.seconds, "epochs": rep.epochs_run, "stopped_early": rep.stopped_early,
-                        "best_epoch": rep.best_epoch}
+    log["gse_image"] = {
+        "seconds": rep.seconds,
+        "epochs": rep.epochs_run,
+        "stopped_early": rep.stopped_early,
+        "best_epoch": rep.best_epoch,
+    }
     log["gse_s"] = time.perf_counter() - t0
-    return {"vae": vae, "gse": gse, "unimodal": uni, "gse_image": img_gse, "held_demos": held_demos,
-            "held_latent": held_lat, "dynamics": dyn_eval}
+    return {
+        "vae": vae,
+        "gse": gse,
+        "unimodal": uni,
+        "gse_image": img_gse,
+        "held_demos": held_demos,
+        "held_latent": held_lat,
+        "dynamics": dyn_eval,
+    }
 
 
 # -- evaluation --------------------------------------------------------------------------------------------
@@ -328,7 +397,7 @@ def eval_cell(models: str, seeds: list[int], mode: str, cfg: Config) -> list[dic
     """Run composed episodes; ``mode`` is ``"composed"``, a skill name, or ``"a+b"`` for a sub-library."""
     torch.set_num_threads(1)
     m = Path(models)
-    skills = build_skills(m, cfg, hover_anywhere=mode == "composed_hover_anywhere")
+    skills = build_skills(m, cfg)
     if not mode.startswith("composed"):
         names = mode.split("+")
         skills = [s for s in skills if s.name in names]
@@ -338,30 +407,46 @@ def eval_cell(models: str, seeds: list[int], mode: str, cfg: Config) -> list[dic
     for seed in seeds:
         t0 = time.perf_counter()
         trace = composer.run(StageTaskEnv(cfg.env), seed=seed)
-        out.append({"seed": seed, "success": trace.success, "activations": trace.n_activations,
-                    "chosen": [d.chosen for d in trace.decisions if d.outcome is not None],
-                    "stop_reason": trace.stop_reason, "seconds": time.perf_counter() - t0,
-                    "trace": trace if seed == seeds[0] and mode == "composed" else None})
+        out.append(
+            {
+                "seed": seed,
+                "success": trace.success,
+                "activations": trace.n_activations,
+                "chosen": [d.chosen for d in trace.decisions if d.outcome is not None],
+                "stop_reason": trace.stop_reason,
+                "seconds": time.perf_counter() - t0,
+                "trace": trace if seed == seeds[0] and mode == "composed" else None,
+            }
+        )
     return out
 
 
 def _success(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r["success"] for r in rows]
     acts = [r["activations"] for r in rows if r["success"]]
-    return {"success_rate": float(np.mean(ok)), "n_seeds": len(ok),
-            "mean_activations": float(np.mean(acts)) if acts else None}
+    return {
+        "success_rate": float(np.mean(ok)),
+        "n_seeds": len(ok),
+        "mean_activations": float(np.mean(acts)) if acts else None,
+    }
 
 
 def _dynamics_metrics(models: Path, dyn_eval: dict[str, Any], cfg: Config) -> dict[str, Any]:
     per, learned, copy = {}, [], []
     for name, d in dyn_eval.items():
-        e = dynamics_error(MLPDynamics.load(models / "dynamics" / name), d["held_latents"], cfg.dynamics_stride,
-                           cfg.nstep, seed=1)
+        e = dynamics_error(
+            MLPDynamics.load(models / "dynamics" / name), d["held_latents"], cfg.dynamics_stride, cfg.nstep, seed=1
+        )
         per[name] = e
         learned.append(e["learned"])
         copy.append(e["copy_last"])
-    return {"nstep_error": float(np.mean(learned)), "copy_last_error": float(np.mean(copy)), "n_steps": cfg.nstep,
-            "stride_env_steps": cfg.dynamics_stride, "per_skill": per}
+    return {
+        "nstep_error": float(np.mean(learned)),
+        "copy_last_error": float(np.mean(copy)),
+        "n_steps": cfg.nstep,
+        "stride_env_steps": cfg.dynamics_stride,
+        "per_skill": per,
+    }
 
 
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
@@ -381,13 +466,19 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     dyn = _dynamics_metrics(models, ev["dynamics"], cfg)
     plot_gse_traces(ev["gse"], ev["held_latent"], out_dir / f"{NAME}-gse.png")
     dyn_models = {n: MLPDynamics.load(models / "dynamics" / n) for n in ev["dynamics"]}
-    plot_predictions(ev["vae"], dyn_models, {n: d["held_images"][0] for n, d in ev["dynamics"].items()},
-                     cfg.dynamics_stride, cfg.nstep, out_dir / f"{NAME}-dynamics.png")
+    plot_predictions(
+        ev["vae"],
+        dyn_models,
+        {n: d["held_images"][0] for n, d in ev["dynamics"].items()},
+        cfg.dynamics_stride,
+        cfg.nstep,
+        out_dir / f"{NAME}-dynamics.png",
+    )
 
     t0 = time.perf_counter()
     seeds = [100_000 + i for i in range(cfg.seeds)]
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
-    modes = ["composed", "composed_hover_anywhere", *SKILL_NAMES, "planner_reach+dmp_transport"]
+    modes = ["composed", *SKILL_NAMES, "planner_reach+dmp_transport"]
     cells = [{"models": str(models), "seeds": c, "mode": mode, "cfg": cfg} for mode in modes for c in chunks]
     res = run_cells(eval_cell, cells, backend, desc=NAME)
     by_mode: dict[str, list[dict[str, Any]]] = {m: [] for m in modes}
@@ -416,8 +507,6 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         "composed": composed,
         "single_skill": {n: _success(by_mode[n]) for n in SKILL_NAMES},
         "baselines": {"planner_dmp_sequence": _success(by_mode["planner_reach+dmp_transport"])},
-        "ablations": {"hover_anywhere": {**_success(by_mode["composed_hover_anywhere"]),
-                                         "sequences": _top_sequences(by_mode["composed_hover_anywhere"])}},
         "random_walk": rw,
         "training": durations,
         "targets": {
@@ -454,7 +543,7 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
     learned: dict[str, MLPDynamics] = {}
     for skill in make_thesis_skills(n):
         s, s1 = [], []
-        for i in range(cfg.rollouts_per_skill):
+        for i in range(cfg.insert_rollouts if skill.name == "cnn_insert" else cfg.rollouts_per_skill):
             obs, _ = env.reset(seed=i, options={"start": int(rng.integers(1, n + 1))})
             run_activation(skill, env, obs, rng, 10 * n)
             seq = np.asarray(env.frames, dtype=np.float64)
@@ -463,8 +552,11 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
             s1.append(seq[1:])
         # K=1: an MDN over the {0, +1} steps fell into a broad single-mode optimum in short training
         m = MLPDynamics(1, 32, n_mixtures=1, seed=seed)
-        m.fit(np.concatenate(s)[:, None], np.concatenate(s1)[:, None],
-              DynamicsTrainConfig(epochs=cfg.dynamics_epochs, seed=seed))
+        m.fit(
+            np.concatenate(s)[:, None],
+            np.concatenate(s1)[:, None],
+            DynamicsTrainConfig(epochs=cfg.dynamics_epochs, seed=seed),
+        )
         learned[skill.name] = m
     demos = []
     for i in range(cfg.n_demos):
@@ -485,14 +577,23 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
             if dyn is not None:
                 for s in skills:
                     s.dynamics = dyn[s.name]
-            comp = Composer(skills, scorer_fn(k), IdentityEncoder(),
-                            ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples, max_activations=200,
-                                           max_steps_per_activation=10 * n))
+            comp = Composer(
+                skills,
+                scorer_fn(k),
+                IdentityEncoder(),
+                ComposerConfig(
+                    horizon=cfg.horizon, n_samples=cfg.n_samples, max_activations=200, max_steps_per_activation=10 * n
+                ),
+            )
             tr = comp.run(RandomWalkEnv(n), seed=k)
             ok.append(tr.success)
             acts.append(tr.n_activations)
-        return {"median_activations": float(np.median(acts)), "mean_activations": float(np.mean(acts)),
-                "success_rate": float(np.mean(ok)), "n_seeds": cfg.seeds}
+        return {
+            "median_activations": float(np.median(acts)),
+            "mean_activations": float(np.mean(acts)),
+            "success_rate": float(np.mean(ok)),
+            "n_seeds": cfg.seeds,
+        }
 
     return {
         "n_states": n,
@@ -501,7 +602,9 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
         "oracle": evaluate(lambda k: ProgressOracle(1, n + 1), None, 0.0),
         f"oracle_noise_{cfg.oracle_noise}": evaluate(
             lambda k: ProgressOracle(1, n + 1, noise=cfg.oracle_noise, rng=np.random.default_rng([k, 1])),
-            None, cfg.oracle_noise),
+            None,
+            cfg.oracle_noise,
+        ),
     }
 
 
@@ -509,15 +612,22 @@ def demo_section(out_dir: Path) -> dict[str, Any]:
     """A < 60 s version for ``skillweave demo``: the same code path with less data and a tiny evaluation."""
     cfg = replace(
         make_config(quick=True, seeds=10),
-        n_bc_demos=150, rollouts_per_skill=15, vae_max_frames=600, seeds_per_cell=10,
-        vae=replace(Config().vae, epochs=15), policy=replace(Config().policy, epochs=15),
+        n_bc_demos=150,
+        rollouts_per_skill=15,
+        vae_max_frames=600,
+        seeds_per_cell=10,
+        vae=replace(Config().vae, epochs=15),
+        policy=replace(Config().policy, epochs=15),
         dynamics=replace(Config().dynamics, epochs=80),
         gse_image=replace(Config().gse_image, epochs=30),
         random_walk=replace(RandomWalkLearnedConfig(), seeds=10, rollouts_per_skill=60, dynamics_epochs=60),
     )
     r = run(cfg, Path(out_dir), SweepBackend(workers=1, progress=False))
-    return {"gse.spearman_heldout": r["gse"]["spearman_heldout"], "gse.coverage_90": r["gse"]["coverage_90"],
-            "dynamics.nstep_error": r["dynamics"]["nstep_error"],
-            "dynamics.copy_last_error": r["dynamics"]["copy_last_error"],
-            "composed.success_rate": r["composed"]["success_rate"],
-            "random_walk.learned.median_activations": r["random_walk"]["learned"]["median_activations"]}
+    return {
+        "gse.spearman_heldout": r["gse"]["spearman_heldout"],
+        "gse.coverage_90": r["gse"]["coverage_90"],
+        "dynamics.nstep_error": r["dynamics"]["nstep_error"],
+        "dynamics.copy_last_error": r["dynamics"]["copy_last_error"],
+        "composed.success_rate": r["composed"]["success_rate"],
+        "random_walk.learned.median_activations": r["random_walk"]["learned"]["median_activations"],
+    }

@@ -230,7 +230,7 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
 
     from skillweave.specify.causal import CausalConfig, symbol_effects, type_effects
     from skillweave.specify.demonstrators import Z_HIGH, Z_LOW, z_valid
-    from skillweave.specify.scenes import Scene, overlay_symbol, random_symbol, symbol_distance
+    from skillweave.specify.scenes import DIAG_BAND, Scene, overlay_symbol, random_symbol, symbol_distance
 
     n = len(test.scenes)
     z = rng.uniform(Z_LOW, Z_HIGH, size=(n * cfg.causal_z_per_scene, 2))
@@ -241,10 +241,10 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
     def make_overlay(o: str):
         def f(image: np.ndarray, i: int, r: np.random.Generator) -> np.ndarray:
             syms = test.scenes[i].symbols
-            for _ in range(100):
+            for _ in range(200):  # same placement distribution as the scenes' own items
                 s = random_symbol(o, "novel", r)
                 ends = symbol_distance(np.stack([test.scenes[i].start, test.scenes[i].goal]), [s])
-                if ends.min() > 0.08 and all(
+                if abs(s.x - s.y) / np.sqrt(2) <= DIAG_BAND and ends.min() > 0.08 and all(
                     symbol_distance(np.array([[q.x, q.y]]), [s])[0, 0] > q.extent + 0.02 for q in syms
                 ):
                     break

@@ -51,8 +51,11 @@ def load_state_strict(module: nn.Module, tensors: dict[str, torch.Tensor], where
     sub = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
     missing = sorted(set(own) - set(sub))
     unexpected = sorted(set(sub) - set(own))
-    shapes = [f"{k}: config gives {tuple(own[k].shape)}, weights have {tuple(v.shape)}"
-              for k, v in sub.items() if k in own and tuple(own[k].shape) != tuple(v.shape)]
+    shapes = [
+        f"{k}: config gives {tuple(own[k].shape)}, weights have {tuple(v.shape)}"
+        for k, v in sub.items()
+        if k in own and tuple(own[k].shape) != tuple(v.shape)
+    ]
     if missing or unexpected or shapes:
         parts = []
         if shapes:

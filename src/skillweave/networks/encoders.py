@@ -141,8 +141,12 @@ class ResNetEncoder(nn.Module):
             raise InvalidInputError(f"ResNet depth must be 18 or 50, got {depth}")
         c, h, w = in_shape
         if min(h, w) >= 96:
-            stem: list[nn.Module] = [nn.Conv2d(c, width, 7, 2, 3, bias=False), nn.BatchNorm2d(width),
-                                     nn.ReLU(), nn.MaxPool2d(3, 2, 1)]
+            stem: list[nn.Module] = [
+                nn.Conv2d(c, width, 7, 2, 3, bias=False),
+                nn.BatchNorm2d(width),
+                nn.ReLU(),
+                nn.MaxPool2d(3, 2, 1),
+            ]
         else:
             stem = [nn.Conv2d(c, width, 3, 1, 1, bias=False), nn.BatchNorm2d(width), nn.ReLU()]
         layers: list[nn.Module] = list(stem)

@@ -86,7 +86,7 @@ def mdn_mode_mean(p: MixtureParams) -> torch.Tensor:
 
 def mdn_sample(p: MixtureParams, n_samples: int, generator: torch.Generator | None = None) -> torch.Tensor:
     """Draw samples, (B, n_samples, D)."""
-    b, k, d = p.means.shape
+    b, _k, d = p.means.shape
     comp = torch.multinomial(p.weights, n_samples, replacement=True, generator=generator)  # (B, n)
     rows = torch.arange(b)[:, None]
     mu, sd = p.means[rows, comp], p.log_scales.exp()[rows, comp]

@@ -48,14 +48,18 @@ class FeatureNormalizer:
         else:
             f = x.astype(np.float64)
             mean, std = f.mean(0), f.std(0)
-        return cls(tuple(int(s) for s in x.shape[1:]), mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32))
+        return cls(
+            tuple(int(s) for s in x.shape[1:]), mean.astype(np.float32), np.maximum(std, 1e-3).astype(np.float32)
+        )
 
     def check(self, x: np.ndarray, what: str) -> np.ndarray:
         """Check per-frame shape and finiteness; returns ``x`` as an array with a batch axis."""
         x = np.asarray(x)
         if x.shape[1:] != self.frame_shape:
             if x.shape == self.frame_shape:
-                raise InvalidInputError(f"{what}: got one frame of shape {x.shape}; pass a batch (N, *{self.frame_shape})")
+                raise InvalidInputError(
+                    f"{what}: got one frame of shape {x.shape}; pass a batch (N, *{self.frame_shape})"
+                )
             raise InvalidInputError(
                 f"{what}: per-frame shape {x.shape[1:]} does not match the trained shape {self.frame_shape}"
                 + (" (different image size or number of channels)" if self.is_image else "")

@@ -4,5 +4,12 @@ from skillweave.scoring.adapters import DecodedGoalScorer
 from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
 from skillweave.scoring.metrics import coverage, mixture_interval, mixture_nll, spearman
 
-__all__ = ["DecodedGoalScorer", "GSEConfig", "GoalScoreEstimator", "coverage", "mixture_interval",
-           "mixture_nll", "spearman"]
+__all__ = [
+    "DecodedGoalScorer",
+    "GSEConfig",
+    "GoalScoreEstimator",
+    "coverage",
+    "mixture_interval",
+    "mixture_nll",
+    "spearman",
+]

@@ -59,7 +59,7 @@ class GSEConfig:
     weight_decay: float = 1e-6
     val_fraction: float = 0.1
     patience: int | None = None
-    min_scale: float = 0.01
+    min_scale: float = 0.02
     input_noise: float = 0.0
     seed: int = 0
 
@@ -81,8 +81,9 @@ class _GSENet(nn.Module):
                 heads.append(make_encoder("mlp", n.in_shape, config.feature_dim, hidden=config.vector_hidden))
         self.heads = nn.ModuleList(heads)
         self.act = nn.LeakyReLU(0.2)
-        self.mdn = MDNHead(config.feature_dim * len(norms), 1, config.n_mixtures,
-                           min_log_scale=float(np.log(config.min_scale)))
+        self.mdn = MDNHead(
+            config.feature_dim * len(norms), 1, config.n_mixtures, min_log_scale=float(np.log(config.min_scale))
+        )
 
     def forward(self, xs: Sequence[torch.Tensor]):
         return self.mdn(self.act(torch.cat([h(x) for h, x in zip(self.heads, xs)], dim=1)))
@@ -122,7 +123,7 @@ class GoalScoreEstimator:
         n = len(y)
         rng = np.random.default_rng(cfg.seed)
         perm = rng.permutation(n)
-        n_val = int(round(cfg.val_fraction * n)) if cfg.patience is not None else 0
+        n_val = round(cfg.val_fraction * n) if cfg.patience is not None else 0
         val, train = torch.from_numpy(perm[:n_val]), torch.from_numpy(perm[n_val:])
         net = self.net
 
@@ -137,9 +138,18 @@ class GoalScoreEstimator:
             return float(mdn_nll(net([x[val] for x in xs]), y[val]).mean())
 
         self.report = train_minibatch(
-            [net], loss, len(train), epochs=cfg.epochs, batch_size=cfg.batch_size, lr=cfg.lr,
-            weight_decay=cfg.weight_decay, seed=cfg.seed, val_fn=val_loss if n_val else None,
-            patience=cfg.patience if n_val else None, desc="GSE", progress=progress,
+            [net],
+            loss,
+            len(train),
+            epochs=cfg.epochs,
+            batch_size=cfg.batch_size,
+            lr=cfg.lr,
+            weight_decay=cfg.weight_decay,
+            seed=cfg.seed,
+            val_fn=val_loss if n_val else None,
+            patience=cfg.patience if n_val else None,
+            desc="GSE",
+            progress=progress,
         )
         return self.report
 
@@ -176,7 +186,8 @@ class GoalScoreEstimator:
             k = self.config.n_mixtures
             return ScoreDistribution(np.zeros((0, k)), np.zeros((0, k)), np.zeros((0, k)))
         return ScoreDistribution(
-            np.concatenate(w).astype(np.float64), np.concatenate(m).astype(np.float64),
+            np.concatenate(w).astype(np.float64),
+            np.concatenate(m).astype(np.float64),
             np.concatenate(s).astype(np.float64),
         )
 
@@ -189,10 +200,12 @@ class GoalScoreEstimator:
         """Write ``config.json``, ``model.safetensors`` and ``normalization.json`` into ``directory``."""
         if self.net is None:
             raise RuntimeError("nothing to save: the estimator is not trained")
-        d = save_checkpoint(directory, "GoalScoreEstimator",
-                            {"config": dataclasses.asdict(self.config),
-                             "frame_shapes": [list(n.frame_shape) for n in self.norms]},
-                            self.net.state_dict())
+        d = save_checkpoint(
+            directory,
+            "GoalScoreEstimator",
+            {"config": dataclasses.asdict(self.config), "frame_shapes": [list(n.frame_shape) for n in self.norms]},
+            self.net.state_dict(),
+        )
         (d / NORMALIZATION_FILE).write_text(json.dumps([n.to_dict() for n in self.norms], indent=2))
         return d
 
@@ -220,6 +233,8 @@ class GoalScoreEstimator:
 
     def describe(self) -> dict[str, Any]:
         """JSON-able summary (config, input shapes, training report)."""
-        return {"config": dataclasses.asdict(self.config),
-                "frame_shapes": [list(n.frame_shape) for n in self.norms],
-                "report": dataclasses.asdict(self.report) if self.report else None}
+        return {
+            "config": dataclasses.asdict(self.config),
+            "frame_shapes": [list(n.frame_shape) for n in self.norms],
+            "report": dataclasses.asdict(self.report) if self.report else None,
+        }

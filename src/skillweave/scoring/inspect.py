@@ -30,9 +30,15 @@ def gse_metrics(gse: GoalScoreEstimator, episodes: Sequence[Episode]) -> dict[st
     for e in episodes:
         per_demo.append(spearman(pred[i : i + len(e)], y[i : i + len(e)]))
         i += len(e)
-    return {"spearman_heldout": spearman(pred, y), "spearman_per_demo": per_demo,
-            "coverage_90": coverage(dist, y, 0.9), "nll_heldout": mixture_nll(dist, y),
-            "mae_heldout": float(np.abs(pred - y).mean()), "n_frames": len(y), "n_demos": len(episodes)}
+    return {
+        "spearman_heldout": spearman(pred, y),
+        "spearman_per_demo": per_demo,
+        "coverage_90": coverage(dist, y, 0.9),
+        "nll_heldout": mixture_nll(dist, y),
+        "mae_heldout": float(np.abs(pred - y).mean()),
+        "n_frames": len(y),
+        "n_demos": len(episodes),
+    }
 
 
 def plot_gse_traces(gse: GoalScoreEstimator, episodes: Sequence[Episode], path: str | Path) -> Path:
@@ -62,8 +68,9 @@ def plot_gse_traces(gse: GoalScoreEstimator, episodes: Sequence[Episode], path: 
     return Path(path)
 
 
-def add_latents(episodes: Sequence[Episode], encode: Callable[[np.ndarray], np.ndarray], image_key: str,
-                latent_key: str) -> list[Episode]:
+def add_latents(
+    episodes: Sequence[Episode], encode: Callable[[np.ndarray], np.ndarray], image_key: str, latent_key: str
+) -> list[Episode]:
     """Episodes with ``latent_key`` = ``encode(images)`` added (for estimators over VAE latents)."""
     return [Episode({**e.features, latent_key: encode(e[image_key])}, e.metadata) for e in episodes]
 
@@ -71,8 +78,12 @@ def add_latents(episodes: Sequence[Episode], encode: Callable[[np.ndarray], np.n
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, required=True, help="GSE checkpoint folder")
     parser.add_argument("--episodes", type=Path, required=True, help="dataset folder of held-out demonstrations")
-    parser.add_argument("--vae", type=Path, default=None,
-                        help="VAE checkpoint, when the GSE reads latents that the episodes do not hold")
+    parser.add_argument(
+        "--vae",
+        type=Path,
+        default=None,
+        help="VAE checkpoint, when the GSE reads latents that the episodes do not hold",
+    )
     parser.add_argument("--image-key", default="observation.images.top", help="images the VAE encodes")
     parser.add_argument("--out", type=Path, default=Path("outputs/inspect-gse"))
 

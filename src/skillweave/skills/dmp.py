@@ -57,8 +57,14 @@ class DMPModel:
         self.n_dims = int(n_dims)
         self.config = config or DMPConfig()
         c = self.config
-        self._dmp = DMP(self.n_dims, execution_time=c.execution_time, dt=c.dt,
-                        n_weights_per_dim=c.n_weights_per_dim, alpha_y=c.alpha_y, beta_y=c.beta_y)
+        self._dmp = DMP(
+            self.n_dims,
+            execution_time=c.execution_time,
+            dt=c.dt,
+            n_weights_per_dim=c.n_weights_per_dim,
+            alpha_y=c.alpha_y,
+            beta_y=c.beta_y,
+        )
         self.fitted = False
         self.demo_start = np.zeros(self.n_dims)
         self.demo_goal = np.zeros(self.n_dims)
@@ -101,11 +107,14 @@ class DMPModel:
         """Write ``config.json`` + ``model.safetensors`` (forcing weights, demo start/goal)."""
         if not self.fitted:
             raise RuntimeError("nothing to save: the DMP is not fitted")
-        t = {"weights": torch.from_numpy(self._dmp.get_weights().copy()),
-             "demo_start": torch.from_numpy(self.demo_start.copy()),
-             "demo_goal": torch.from_numpy(self.demo_goal.copy())}
-        return save_checkpoint(directory, "DMPModel", {"n_dims": self.n_dims,
-                                                       "config": dataclasses.asdict(self.config)}, t)
+        t = {
+            "weights": torch.from_numpy(self._dmp.get_weights().copy()),
+            "demo_start": torch.from_numpy(self.demo_start.copy()),
+            "demo_goal": torch.from_numpy(self.demo_goal.copy()),
+        }
+        return save_checkpoint(
+            directory, "DMPModel", {"n_dims": self.n_dims, "config": dataclasses.asdict(self.config)}, t
+        )
 
     @classmethod
     def load(cls, directory: str | Path) -> DMPModel:

@@ -240,11 +240,12 @@ def plan_subtask(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg
 
 # -- initiation sets and terminations --------------------------------------------------------------------
 def initiation(task: str, cfg: GearSkillConfig) -> Callable[[dict[str, np.ndarray]], bool]:
-    """I_ω of a sub-task: pick when the hub is not held; move when held; insert when held near the peg."""
+    """I_ω of a sub-task: pick when the hub is not held; move when held away from the peg; insert when
+    held near the peg."""
     if task == "pick":
         return lambda obs: not holding(obs, cfg) and not seated(obs)
     if task == "move":
-        return lambda obs: holding(obs, cfg) and not seated(obs)
+        return lambda obs: holding(obs, cfg) and not gear_near_peg(obs) and not seated(obs)
     if task == "insert":
         return lambda obs: holding(obs, cfg) and gear_near_peg(obs) and not seated(obs)
     raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")

@@ -140,7 +140,10 @@ class NeuralPolicy:
         if len(img) < 2:
             raise InvalidInputError("behaviour cloning needs at least 2 frames")
         torch.manual_seed(cfg.seed)
-        self.norms = {"image": FeatureNormalizer.fit(img, cfg.image_key), "action": FeatureNormalizer.fit(act, cfg.action_key)}
+        self.norms = {
+            "image": FeatureNormalizer.fit(img, cfg.image_key),
+            "action": FeatureNormalizer.fit(act, cfg.action_key),
+        }
         st = None
         if cfg.state_key:
             s = np.concatenate([ep[cfg.state_key] for ep in episodes]).astype(np.float32)
@@ -152,7 +155,7 @@ class NeuralPolicy:
         a = self.norms["action"].transform(act)
         n = len(x)
         perm = torch.from_numpy(np.random.default_rng(cfg.seed).permutation(n))
-        n_val = int(round(cfg.val_fraction * n)) if cfg.patience is not None else 0
+        n_val = round(cfg.val_fraction * n) if cfg.patience is not None else 0
         val, train = perm[:n_val], perm[n_val:]
 
         def losses(rows: torch.Tensor, sample: bool) -> torch.Tensor:
@@ -164,15 +167,25 @@ class NeuralPolicy:
             return (bc + cfg.vae_weight * (rec + cfg.beta * kl)).mean()
 
         self.report = train_minibatch(
-            [net], lambda idx: losses(train[idx], True), len(train), epochs=cfg.epochs,
-            batch_size=cfg.batch_size, lr=cfg.lr, weight_decay=cfg.weight_decay, seed=cfg.seed,
+            [net],
+            lambda idx: losses(train[idx], True),
+            len(train),
+            epochs=cfg.epochs,
+            batch_size=cfg.batch_size,
+            lr=cfg.lr,
+            weight_decay=cfg.weight_decay,
+            seed=cfg.seed,
             val_fn=(lambda: float(losses(val, False))) if n_val else None,
-            patience=cfg.patience if n_val else None, desc="BC policy", progress=progress,
+            patience=cfg.patience if n_val else None,
+            desc="BC policy",
+            progress=progress,
         )
         return self.report
 
     @torch.no_grad()
-    def act(self, image: np.ndarray, state: np.ndarray | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
+    def act(
+        self, image: np.ndarray, state: np.ndarray | None = None, rng: np.random.Generator | None = None
+    ) -> np.ndarray:
         """Action for one image (H, W, C) → (A,), or a batch (N, H, W, C) → (N, A)."""
         if self.net is None:
             raise RuntimeError("the policy is not trained; call fit() or load()")
@@ -210,7 +223,9 @@ class NeuralPolicy:
         """Write ``config.json`` + ``model.safetensors`` + ``normalization.json``."""
         if self.net is None:
             raise RuntimeError("nothing to save: the policy is not trained")
-        d = save_checkpoint(directory, "NeuralPolicy", {"config": dataclasses.asdict(self.config)}, self.net.state_dict())
+        d = save_checkpoint(
+            directory, "NeuralPolicy", {"config": dataclasses.asdict(self.config)}, self.net.state_dict()
+        )
         (d / NORMALIZATION_FILE).write_text(json.dumps({k: v.to_dict() for k, v in self.norms.items()}, indent=2))
         return d
 
@@ -226,7 +241,9 @@ class NeuralPolicy:
         if not (d / NORMALIZATION_FILE).is_file():
             raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE}")
         pol = cls(cfg)
-        pol.norms = {k: FeatureNormalizer.from_dict(v) for k, v in json.loads((d / NORMALIZATION_FILE).read_text()).items()}
+        pol.norms = {
+            k: FeatureNormalizer.from_dict(v) for k, v in json.loads((d / NORMALIZATION_FILE).read_text()).items()
+        }
         pol.net = pol._build()
         load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}")
         pol.net.eval()
@@ -269,8 +286,9 @@ class NeuralSkill(Skill):
         img_space = gym.spaces.Box(0, 255, (h, w, c), np.uint8)
         if cfg.state_key:
             sd = policy.norms["state"].frame_shape
-            obs_space: gym.Space = gym.spaces.Dict({cfg.image_key: img_space,
-                                                    cfg.state_key: gym.spaces.Box(-np.inf, np.inf, sd, np.float64)})
+            obs_space: gym.Space = gym.spaces.Dict(
+                {cfg.image_key: img_space, cfg.state_key: gym.spaces.Box(-np.inf, np.inf, sd, np.float64)}
+            )
         else:
             obs_space = img_space
         a = policy.action_dim
@@ -285,8 +303,10 @@ class NeuralSkill(Skill):
     def observe(self, shared_state: Any) -> Any:
         cfg = self.policy.config
         if cfg.state_key:
-            return {cfg.image_key: shared_state[cfg.image_key],
-                    cfg.state_key: np.asarray(shared_state[cfg.state_key], np.float64)}
+            return {
+                cfg.image_key: shared_state[cfg.image_key],
+                cfg.state_key: np.asarray(shared_state[cfg.state_key], np.float64),
+            }
         return shared_state[cfg.image_key]
 
     def step(self, shared_state: Any) -> Any:

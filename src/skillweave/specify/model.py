@@ -40,6 +40,8 @@ class SpecificationConfig:
     latent_dim: int = 15
     channels: tuple[int, int, int] = (16, 8, 4)
     hidden: int = 128
+    encoder_head: str = "flatten"  # "flatten" (Fig 24) or "keypoints": soft-argmax of the 4 maps → linear
+    keypoint_log_temp: float = 1.5  # initial log inverse temperature of the soft-argmax
     alpha: float = 5.0  # × mean squared pixel error
     beta: float = 1e-3  # × KL per scene (nats)
     lr: float = 3e-3
@@ -73,10 +75,16 @@ class SpecificationNet(nn.Module):
         c1, c2, c3 = cfg.channels
         self.side = (cfg.image_size + 7) // 8
         flat = c3 * self.side**2
-        self.encoder = nn.Sequential(
+        self.head = cfg.encoder_head
+        if self.head not in ("keypoints", "flatten"):
+            raise InvalidInputError(f"encoder_head must be 'keypoints' or 'flatten', got {self.head!r}")
+        self.conv = nn.Sequential(
             nn.Conv2d(3, c1, 3, 2, 1), nn.ReLU(), nn.Conv2d(c1, c2, 3, 2, 1), nn.ReLU(),
-            nn.Conv2d(c2, c3, 3, 2, 1), nn.ReLU(), nn.Flatten(), nn.Linear(flat, 2 * cfg.latent_dim),
+            nn.Conv2d(c2, c3, 3, 1 if self.head == "keypoints" else 2, 1),
         )
+        n_feat = 3 * c3 if self.head == "keypoints" else flat
+        self.fc = nn.Linear(n_feat, 2 * cfg.latent_dim)
+        self.log_temp = nn.Parameter(torch.full((), float(cfg.keypoint_log_temp)))
         self.decoder_fc = nn.Sequential(nn.Linear(cfg.latent_dim, flat), nn.ReLU())
         self.decoder = nn.Sequential(
             nn.ConvTranspose2d(c3, c2, 3, 2, 1), nn.ReLU(),
@@ -94,7 +102,17 @@ class SpecificationNet(nn.Module):
         """images (B, 3, H, W) in [0, 1] → (mu, logvar), each (B, latent_dim)."""
         # items stand out against the per-image background (median colour), whatever the table shade
         centred = (images - images.flatten(2).median(-1).values[..., None, None]) * 4.0
-        mu, logvar = self.encoder(centred).chunk(2, dim=-1)
+        maps = self.conv(centred)
+        if self.head == "flatten":
+            feat = nn.functional.relu(maps).flatten(1)
+        else:  # where each map fires (soft-argmax, table-like coordinates in [-1, 1]) and how strongly
+            h, w = maps.shape[-2:]
+            flat = maps.flatten(2) * self.log_temp.exp()
+            att = flat.softmax(-1)
+            ys = torch.linspace(1, -1, h).repeat_interleave(w)
+            xs = torch.linspace(-1, 1, w).repeat(h)
+            feat = torch.cat([(att * xs).sum(-1), (att * ys).sum(-1), flat.logsumexp(-1) / 10.0], dim=-1)
+        mu, logvar = self.fc(feat).chunk(2, dim=-1)
         return mu, logvar.clamp(-8, 4)
 
     def decode(self, z_img: torch.Tensor) -> torch.Tensor:

@@ -18,6 +18,7 @@ START = np.array([0.08, 0.08])
 GOAL = np.array([0.92, 0.92])
 IMAGE_SIZE = 100
 TABLE_RGB = np.array([150.0, 108.0, 68.0])
+DIAG_BAND = 0.3  # item centres lie within this distance of the start-goal diagonal
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def random_symbol(item_type: str, appearance: str, rng: np.random.Generator, lo:
 
 
 def random_scene(rng: np.random.Generator, appearance: str = "train", n_items: tuple[int, int] = (2, 3),
-                 min_gap: float = 0.02, diag_band: float = 0.3) -> Scene:
+                 min_gap: float = 0.02, diag_band: float = DIAG_BAND) -> Scene:
     """Random scene: 2-3 items, at least one glass and one non-glass item, no overlaps, start/goal clear.
 
     Item centres lie within ``diag_band`` of the start-goal diagonal, where demonstrations pass.
