@@ -12,12 +12,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("trace", type=Path, help="a trace JSON written by Trace.to_json")
     p.add_argument("--out", type=Path, default=None, help="PNG path (default: beside the trace)")
     p.add_argument("--dim", type=int, default=0, help="planning-state dimension to draw")
+    p.add_argument("--value", choices=["state", "score"], default="state",
+                   help="draw predicted states or expected goal scores")
 
 
 def main(args: argparse.Namespace) -> int:
     trace = Trace.load(args.trace)
     out = args.out or args.trace.with_suffix(".png")
-    plot_trace(trace, out, dim=args.dim)
+    plot_trace(trace, out, dim=args.dim, value=args.value)
     print(f"{trace.n_activations} activations, success={trace.success}, sequence={trace.sequence}")
     print(f"wrote {out}")
     return 0

@@ -110,14 +110,20 @@ def _json_default(x: Any) -> Any:
     raise TypeError(f"not JSON-serialisable: {type(x).__name__}")
 
 
-def plot_trace(trace: Trace, path: str | Path, dim: int = 0, title: str | None = None) -> Path:
-    """Fig 16-style plot: per planning step, each skill's predicted state (bars) vs the actual outcome.
+def plot_trace(
+    trace: Trace, path: str | Path, dim: int = 0, title: str | None = None, value: str = "state"
+) -> Path:
+    """Fig 16-style plot: per planning step, each skill's prediction (bars) and the chosen one (outlined).
 
     Args:
         trace: a composed episode.
         path: PNG to write.
-        dim: which planning-state dimension to draw.
+        dim: which planning-state dimension to draw when ``value="state"``.
+        value: ``"state"`` draws predicted state[dim] against the actual state (red); ``"score"`` draws
+            each skill's expected goal score E[G(D^n(s))], which reads better for latent states.
     """
+    if value not in ("state", "score"):
+        raise ValueError(f"value must be 'state' or 'score', got {value!r}")
     import matplotlib
 
     matplotlib.use("Agg")
@@ -129,27 +135,34 @@ def plot_trace(trace: Trace, path: str | Path, dim: int = 0, title: str | None =
     colors = plt.get_cmap("tab10")
     k = len(trace.skills)
     width = 0.8 / max(k, 1)
+    labelled: set[str] = set()
     for i, dec in enumerate(decisions):
         for j, name in enumerate(trace.skills):
-            if name not in dec.predicted:
+            if value == "state":
+                y = dec.predicted[name][dim] if name in dec.predicted else None
+            else:
+                y = dec.scores.get(name)
+            if y is None:
                 continue
             x = i + (j - (k - 1) / 2) * width
-            y = dec.predicted[name][dim]
             chosen = name == dec.chosen
             ax.bar(x, y, width=width * 0.9, color=colors(j % 10), alpha=1.0 if chosen else 0.45,
                    edgecolor="black" if chosen else "none", linewidth=1.2,
-                   label=name if i == 0 else None)
-    xs = np.arange(n + 1) - 0.5
-    actual = [decisions[0].state[dim]] + [d.outcome.state_after[dim] for d in decisions] if n else []
-    if n:
+                   label=name if name not in labelled else None)
+            labelled.add(name)
+    if n and value == "state":
+        xs = np.arange(n + 1) - 0.5
+        actual = [decisions[0].state[dim]] + [d.outcome.state_after[dim] for d in decisions]
         ax.step(xs, actual, where="post", color="red", linewidth=2.0, label="actual state")
     ax.set_xticks(range(n))
     ax.set_xticklabels([f"{i}\n{d.chosen}" for i, d in enumerate(decisions)], fontsize=7)
     ax.set_xlabel("planning step (chosen skill)")
-    ax.set_ylabel(f"state[{dim}]")
+    ax.set_ylabel(f"predicted state[{dim}]" if value == "state" else "expected goal score E[G(D^n(s))]")
     ax.set_title(title or f"composer trace: {'success' if trace.success else 'failure'} "
                  f"in {trace.n_activations} activations")
-    ax.legend(fontsize=7, ncol=3, loc="upper left")
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi + 0.25 * (hi - lo))  # headroom so the legend does not hide the bars
+    ax.legend(fontsize=7, ncol=3, loc="upper left", framealpha=0.8)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

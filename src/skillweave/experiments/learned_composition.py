@@ -487,7 +487,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     durations["eval_s"] = time.perf_counter() - t0
     composed_rows = by_mode["composed"]
     trace = next(r["trace"] for r in composed_rows if r["trace"] is not None)
-    plot_trace(trace, out_dir / f"{NAME}-trace.png", title="learned composition (latent dim 0)")
+    plot_trace(trace, out_dir / f"{NAME}-trace.png", value="score",
+               title="learned composition: expected goal score of each skill's predicted future")
     trace.to_json(out_dir / f"{NAME}-trace.json")
     composed = _success(composed_rows)
     composed["mean_episode_s"] = float(np.mean([r["seconds"] for r in composed_rows]))
