@@ -17,6 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    if not args.trace.is_file():
+        print(f"no trace file at {args.trace}; composer traces are written by Trace.to_json(path)")
+        return 2
     trace = Trace.load(args.trace)
     out = args.out or args.trace.with_suffix(".png")
     plot_trace(trace, out, dim=args.dim, value=args.value)
