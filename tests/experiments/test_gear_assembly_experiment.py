@@ -1,10 +1,12 @@
 """The composer on the gear task: a gear dropped mid-move is recorded and pick-up is re-selected."""
 
+from pathlib import Path
+
 import numpy as np
 
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.envs.gear_assembly import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
-from skillweave.experiments.gear_assembly import RolloutDynamics, make_config
+from skillweave.experiments.gear_assembly import RolloutDynamics, make_config, model_paths
 from skillweave.skills.gear import GearKinematics, GearSkillConfig, MPSkill, holding, seated
 
 
@@ -76,7 +78,7 @@ def test_dropped_gear_mid_move_reselects_pick_up():
 
 
 def test_rollout_dynamics_shapes_and_learned_effect():
-    roll = [np.column_stack([np.linspace(0, 1, 30), np.zeros(30)]) for _ in range(3)]
+    roll = [np.column_stack([np.linspace(0, 1, 31), np.zeros(31)]) for _ in range(3)]
     dyn = RolloutDynamics.from_rollouts(roll, n_steps=10)
     out = dyn.sample(np.zeros((2, 2)), 10, 4, np.random.default_rng(0))
     assert out.shape == (2, 4, 10, 2)
@@ -85,5 +87,10 @@ def test_rollout_dynamics_shapes_and_learned_effect():
 
 def test_quick_is_the_same_models_and_code_path():
     quick, full = make_config(True, None), make_config(False, None)
-    assert quick.model_key() == full.model_key() and quick.trials < full.trials
+    assert model_paths(quick, Path("m")) == model_paths(full, Path("m")) and quick.trials < full.trials
+    changed = make_config(False, None)
+    changed.cnn_epochs = {**changed.cnn_epochs, "insert": 1}
+    p, q = model_paths(full, Path("m")), model_paths(changed, Path("m"))
+    assert p["cnn_insert_small"] != q["cnn_insert_small"] and p["dynamics"] != q["dynamics"]
+    assert p["demos"] == q["demos"] and p["vae_head"] == q["vae_head"]  # upstream artifacts are reused
     assert make_config(True, 3).trials == 3

@@ -51,6 +51,7 @@ class Config:
         image_size: camera resolution.
         cnn_epochs / vae_epochs / gse_epochs: training epochs.
         horizon / n_samples: composer lookahead n and samples S.
+        fault_cooldown: decisions a failed (FAILURE/VIOLATION) skill sits out; ``None``: the episode.
     """
 
     trials: int = 10
@@ -72,17 +73,12 @@ class Config:
     horizon: int = 10
     n_samples: int = 8
     max_activations: int = 12
+    fault_cooldown: int | None = None  # a skill that failed or was stopped is not re-selected in that episode
     demo_seed0: int = 1000
     gse_seed0: int = 1100
     dyn_seed0: int = 2000
     dmp_seed0: int = 3000
     torch_threads: int = 1
-
-    def model_key(self) -> str:
-        """Hash of the settings that shape trained models (not the trial count)."""
-        d = dataclasses.asdict(self)
-        d.pop("trials")
-        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def usable_heads(cfg: Config) -> tuple[str, ...]:
@@ -111,9 +107,9 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
                        cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width)
            for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
     dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0)
-    dyn = _h(vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
+    dyn = _h("planning-v2", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
              cfg.horizon, cfg.dyn_seed0)
-    gse = _h(vae, demo, cfg.gse_epochs)
+    gse = _h("planning-v2", vae, cnn[("insert", "small")], demo, cfg.gse_epochs)
     p = {"demos": root / f"demos-{demo}.npz"}
     p.update({f"vae_{c}": root / f"vae_{c}-{vae}" for c in ("head", "wrist")})
     p.update({f"cnn_{t}_{hd}": root / f"cnn_{t}_{hd}-{v}" for (t, hd), v in cnn.items()})
@@ -223,17 +219,28 @@ def _mp_reference_cell(seed: int, cfg: Config) -> dict[str, Any]:
 
 
 class GearStateEncoder:
-    """Planning state [z_head, z_wrist] (2·latent_dim,) from the two VAEs."""
+    """Planning state [z_head, z_wrist, z_insert]: two VAE latents and the insert policy's own latent.
 
-    def __init__(self, vae_head, vae_wrist) -> None:
-        self.vae_head, self.vae_wrist = vae_head, vae_wrist
+    z_insert is the CNN insert policy's VAE latent of the wrist image (thesis §3.4.2: the GSE "operates
+    on the latent space of the particular policy"); it resolves the last millimetres of the insertion,
+    which the whole-task VAEs blur (their GSE saturates before the gear is seated).
+    """
+
+    def __init__(self, vae_head, vae_wrist, insert_policy) -> None:
+        self.vae_head, self.vae_wrist, self.insert_policy = vae_head, vae_wrist, insert_policy
 
     def encode(self, observation: Any) -> np.ndarray:
-        return np.concatenate([self.vae_head.encode(observation[HEAD][None])[0],
-                               self.vae_wrist.encode(observation[WRIST][None])[0]]).astype(np.float64)
+        return self.encode_frames(observation[HEAD][None], observation[WRIST][None])[0].astype(np.float64)
 
     def encode_frames(self, head: np.ndarray, wrist: np.ndarray) -> np.ndarray:
-        return np.concatenate([self.vae_head.encode(head), self.vae_wrist.encode(wrist)], 1)
+        return np.concatenate([self.vae_head.encode(head), self.vae_wrist.encode(wrist),
+                               self.insert_policy.encode(wrist)], 1)
+
+    def head_slice(self) -> slice:
+        return slice(0, self.vae_head.latent_dim)
+
+    def wrist_slice(self) -> slice:
+        return slice(self.vae_head.latent_dim, None)
 
 
 class RolloutDynamics:
@@ -286,11 +293,11 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
     from skillweave.skills.neural import NeuralPolicy
 
     m: dict[str, Any] = {
-        "encoder": GearStateEncoder(VAE.load(P["vae_head"]), VAE.load(P["vae_wrist"])),
         "cnn": {t: NeuralPolicy.load(P[f"cnn_{t}_small"]) for t in TASKS},
         "cnn_heads": {h: NeuralPolicy.load(P[f"cnn_insert_{h}"]) for h in heads if P[f"cnn_insert_{h}"].exists()},
         "dmp": {t: DMPModel.load(P[f"dmp_{t}"]) for t in TASKS},
     }
+    m["encoder"] = GearStateEncoder(VAE.load(P["vae_head"]), VAE.load(P["vae_wrist"]), m["cnn"]["insert"])
     if P["gse"].exists():
         m["gse"] = GoalScoreEstimator.load(P["gse"])
     dyn = P["dynamics"]
@@ -406,7 +413,7 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
         composer = Composer(list(lib.values()), m["gse"], m["encoder"],
                             ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples,
                                            max_activations=cfg.max_activations, max_steps_per_activation=200,
-                                           no_applicable="stop"))
+                                           no_applicable="stop", fault_cooldown=cfg.fault_cooldown))
         wrapped = _FrameRecorder(env, frames) if record else env
         trace = composer.run(wrapped, seed=seed)
         out.update(success=bool(trace.success), sequence=[d.chosen for d in trace.decisions if d.chosen],
@@ -471,7 +478,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         seeds = [cfg.demo_seed0 + i for i in range(cfg.n_demos)] + [cfg.gse_seed0 + i for i in range(cfg.n_gse_demos)]
         demos = run_cells(_demo_cell, [{"seed": s, "cfg": cfg} for s in seeds], backend, desc="demonstrations")
         flat = {f"{i}/{k}": np.asarray(v) for i, d in enumerate(demos) for k, v in d.items()}
-        np.savez(demo_file, n=len(demos), **flat)
+        np.savez_compressed(demo_file, n=len(demos), **flat)
     bc, gse_demos = demos[: cfg.n_demos], demos[cfg.n_demos :]
     log["demos"] = {"n": len(bc), "success": float(np.mean([bool(d["success"]) for d in bc])),
                     "gse_success": float(np.mean([bool(d["success"]) for d in gse_demos])),
@@ -535,7 +542,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
                 ok = float(np.mean([r["success"] for r in rs])) if rs else 0.0
                 stats[f"{meth}_{t}"] = {"rollouts": len(rs), "success": ok}
                 if not lat:  # no usable rollout: predict no change (the skill is then never preferred)
-                    lat = [np.zeros((2, 2 * cfg.latent_dim))]
+                    lat = [np.zeros((2, enc.encode_frames(demos[0][HEAD][:1], demos[0][WRIST][:1]).shape[1]))]
                 for k, v in RolloutDynamics.from_rollouts(lat, cfg.horizon).arrays().items():
                     arrays[f"{meth}_{t}.{k}"] = v.astype(np.float64)
         save_file(arrays, str(dyn_file))
@@ -548,8 +555,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     m = _load_models(models, cfg, cfg.heads)
     enc = m["encoder"]
     gse_eps = [Episode({"latent": enc.encode_frames(d[HEAD], d[WRIST])}) for d in gse_demos]
-    for name, sl in (("gse", slice(None)), ("gse_head", slice(0, cfg.latent_dim)),
-                     ("gse_wrist", slice(cfg.latent_dim, None))):
+    for name, sl in (("gse", slice(None)), ("gse_head", enc.head_slice()), ("gse_wrist", enc.wrist_slice())):
         d = P[name]
         if d.exists():
             continue
@@ -629,6 +635,10 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         "composed_sequences": sequences,
         "composed_faults": [r["faults"] for r in comp],
         "sequence_is_mp_mp_cnn": float(np.mean([s == expected for s in sequences])) if sequences else None,
+        # the first three choices are some pick, some move, then the CNN insert (MP and DMP are interchangeable)
+        "sequence_starts_pick_move_cnn_insert": float(np.mean(
+            [len(s) >= 3 and s[0].endswith("_pick") and s[1].endswith("_move") and s[2] == "CNN_insert"
+             for s in sequences])) if sequences else None,
         "safety_violations": violations,
         "trials": [{k: v for k, v in r.items() if not isinstance(v, np.ndarray) and k != "scores"} for r in res],
         "training": log,
@@ -666,8 +676,9 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
     m = _load_models(models, cfg, cfg.heads)
     lat = m["encoder"].encode_frames(rec["frames_head"], rec["frames_wrist"])
     P = model_paths(cfg, models)
-    traces = {"head": GoalScoreEstimator.load(P["gse_head"]).score(lat[:, : cfg.latent_dim]),
-              "wrist": GoalScoreEstimator.load(P["gse_wrist"]).score(lat[:, cfg.latent_dim :]),
+    enc: GearStateEncoder = m["encoder"]
+    traces = {"head": GoalScoreEstimator.load(P["gse_head"]).score(lat[:, enc.head_slice()]),
+              "wrist": GoalScoreEstimator.load(P["gse_wrist"]).score(lat[:, enc.wrist_slice()]),
               "both": m["gse"].score(lat)}
     fig, ax = plt.subplots(figsize=(7, 3))
     for k, v in traces.items():

@@ -228,7 +228,7 @@ def _editing_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gen
 def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
     import matplotlib.pyplot as plt
 
-    from skillweave.specify.causal import CausalConfig, symbol_effects, type_effects
+    from skillweave.specify.causal import CausalConfig, paired_permutation_test, symbol_effects, type_effects
     from skillweave.specify.demonstrators import Z_HIGH, Z_LOW, z_valid
     from skillweave.specify.scenes import DIAG_BAND, Scene, overlay_symbol, random_symbol, symbol_distance
 
@@ -258,14 +258,22 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
     t0 = time.perf_counter()
     sym = symbol_effects(predict, test.images, z, scene, TYPES, {o: make_overlay(o) for o in ITEMS}, ccfg)
     typ = type_effects(predict, test.images, z, scene, TYPES, ccfg)
-    # the same interventions judged by the demonstrators' true rules (what the surrogate should match)
+    # the same interventions judged by the demonstrators' true rules (what the surrogate should match),
+    # with the same test: a check that the test recovers the structure when the surrogate is right
     true_p: dict = {t: {} for t in TYPES}
+    oracle_p_values: dict = {t: {} for t in TYPES}
+    oracle_links: dict = {t: {} for t in TYPES}
+    perm_rng = np.random.default_rng(cfg.seed + 1)
     for t in TYPES:
-        true_p[t]["none"] = float(np.mean([z_valid(z[scene == i], test.scenes[i], t).mean() for i in range(n)]))
+        base = np.array([z_valid(z[scene == i], test.scenes[i], t).mean() for i in range(n)])
+        true_p[t]["none"] = float(base.mean())
         for o in ITEMS:
-            vals = [z_valid(z[scene == i], Scene([*test.scenes[i].symbols, s], "novel"), t).mean()
-                    for i, s in added[o]]
-            true_p[t][o] = float(np.mean(vals))
+            per = np.array([z_valid(z[scene == i], Scene([*test.scenes[i].symbols, s], "novel"), t).mean()
+                            for i, s in added[o]]).reshape(-1, n).mean(0)  # (repeats, scenes) → scenes
+            true_p[t][o] = float(per.mean())
+            pv = paired_permutation_test(per, base, ccfg.n_permutations, perm_rng)
+            oracle_p_values[t][o] = pv
+            oracle_links[t][o] = bool(pv < ccfg.alpha and abs(per.mean() - base.mean()) >= ccfg.min_effect)
     recovered = all(sym["links"][t][o] == EXPECTED_LINKS[t][o] for t in TYPES for o in ITEMS)
     fig, ax = plt.subplots(figsize=(6, 3))
     mat = np.array([[sym["p_valid"][t][c] for c in ("none", *ITEMS)] for t in TYPES])
@@ -283,7 +291,8 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
     plt.close(fig)
     return {
         "p_valid": sym["p_valid"], "links": sym["links"], "p_values": sym["p_values"], "effect": sym["effect"],
-        "type_effects": typ, "true_p_valid": true_p, "expected_links": EXPECTED_LINKS,
+        "type_effects": typ, "true_p_valid": true_p, "oracle_links": oracle_links,
+        "oracle_p_values": oracle_p_values, "expected_links": EXPECTED_LINKS,
         "recovered": recovered, "settings": asdict(ccfg), "seconds": time.perf_counter() - t0,
     }
 
@@ -342,6 +351,8 @@ def _rules_section(cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict
                 ax.plot(xs, hi, color=col, label=name)
                 ax.plot(xs, lo, color=col)
             ax.set_xscale("log")
+            ax.set_xticks(xs, [str(x) for x in xs])
+            ax.minorticks_off()
             ax.set_xlabel("valid examples" if key == "vary_valid" else "invalid examples")
             ax.set_ylabel("threshold (px)")
             ax.set_title(f"{p.name}: envelope ({n_max} {'invalid' if key == 'vary_valid' else 'valid'} fixed)")
@@ -416,7 +427,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     rng = np.random.default_rng(config.seed)
 
     t0 = time.perf_counter()
-    cells = [{"seed": 1000 + s, "variant": v, "cfg": config} for s in range(config.seeds) for v in config.variants]
+    data_seeds = [1000 + s for s in range(config.seeds)]
+    cells = [{"seed": s, "variant": v, "cfg": config} for s in data_seeds for v in config.variants]
     cell_out = run_cells(accuracy_cell, cells, backend, desc="fig28")
     acc: dict = {}
     for v in config.variants:
@@ -455,6 +467,6 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
         "thresholds_inside": all(r[n]["inside"] for r in results["rules"].values() for n in ("T_min", "R_1", "R_2")),
         "envelopes_narrow": all(r["narrows"] for r in results["rules"].values()),
     }
-    write_results(out_dir, "specifications", results, config=config, seeds=list(range(config.seeds)),
+    write_results(out_dir, "specifications", results, config=config, seeds=data_seeds,
                   durations=durations)
     return results
