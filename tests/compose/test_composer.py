@@ -263,3 +263,13 @@ def test_skill_lifecycle_result():
     assert res.status is SkillStatus.RUNNING and res.steps == 1
     s.finish(SkillStatus.SUCCESS)
     assert s.result().status is SkillStatus.SUCCESS
+
+
+def test_fault_backoff_benches_a_repeat_offender_longer():
+    skills = [_Step("faulty", pred=15.0, mode="raise"), _Step("steady", pred=3.0)]
+    c = Composer(skills, ProgressOracle(1, 20), IdentityEncoder(),
+                 ComposerConfig(n_samples=2, max_activations=9, fault_cooldown=1, fault_backoff=2.0))
+    trace = c.run(RandomWalkEnv(19), seed=0)
+    chosen = [d.chosen for d in trace.decisions]
+    # faults at decisions 0, 2 and 5: benched for 1, then 2, then 4 decisions
+    assert [i for i, n in enumerate(chosen) if n == "faulty"] == [0, 2, 5]

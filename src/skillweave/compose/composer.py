@@ -44,6 +44,9 @@ class ComposerConfig:
         tie_tolerance: scores within this of the best count as tied; ties go to the skill listed first.
         fault_cooldown: after a skill raises or yields NaN, it is left out of the next this many
             decisions (``None``: for the rest of the episode).
+        fault_backoff: after the j-th fault of the same skill in an episode it sits out
+            ``fault_cooldown * fault_backoff ** (j - 1)`` decisions (1.0: a constant cooldown), so a skill
+            that keeps failing is tried less and less often without being banned for good.
     """
 
     horizon: int = 10
@@ -53,8 +56,11 @@ class ComposerConfig:
     no_applicable: Literal["error", "stop"] = "error"
     tie_tolerance: float = 1e-9
     fault_cooldown: int | None = 1
+    fault_backoff: float = 1.0
 
     def __post_init__(self) -> None:
+        if self.fault_backoff < 1.0:
+            raise ValueError(f"ComposerConfig.fault_backoff must be >= 1, got {self.fault_backoff}")
         for name in ("horizon", "n_samples", "max_activations", "max_steps_per_activation"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ComposerConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -238,6 +244,7 @@ class Composer:
         trace = Trace(skills=[s.name for s in self.skills], seed=seed)
         by_name = {s.name: s for s in self.skills}
         cooldown: dict[str, int] = {}
+        n_faults: dict[str, int] = defaultdict(int)
         for k in range(cfg.max_activations):
             exclude = {n for n, c in cooldown.items() if c > 0}
             dec = self.decide(obs, rng, exclude)
@@ -279,7 +286,11 @@ class Composer:
                                      "message": res.message})
                 log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
                             skill.name, res.status.value, k, res.message)
-                cooldown[skill.name] = cfg.fault_cooldown if cfg.fault_cooldown is not None else 10**9
+                n_faults[skill.name] += 1
+                if cfg.fault_cooldown is None:
+                    cooldown[skill.name] = 10**9
+                else:
+                    cooldown[skill.name] = round(cfg.fault_cooldown * cfg.fault_backoff ** (n_faults[skill.name] - 1))
             if terminated:
                 trace.success = bool(info.get("success", True))
                 trace.stop_reason = "goal reached" if trace.success else "environment terminated (failure)"
