@@ -6,8 +6,8 @@ robosuite environment — see ``docs/gear-assembly.md``). The peg stands on a fi
 table at a randomised position (the thesis held it in the PR2's other hand).
 
 Physics that makes the insertion hard: the gear is a hollow compound gear (16-segment rings, hole radius
-7.5 mm) and the peg a capsule of radius 6.0 mm, so the radial clearance is 1.5 mm with the capsule's round
-tip as the only chamfer. The gear is placed in a tray region; a grasp closing on the hub centres it along
+7.5 mm) and the peg a cylinder of radius 7.0 mm, so the radial clearance is 0.5 mm with a 1 mm x 1.5 mm
+frustum chamfer as the only lead-in. The gear is placed in a tray region; a grasp closing on the hub centres it along
 the closing axis by pushing it across the table, but along the finger-pad axis the hub is held wherever it
 was, so the grasp offset is set by contact and sliding, not by a constant added to a pose.
 
@@ -39,9 +39,12 @@ TABLE_Z = 0.80  # table top height (m)
 GEAR_NOMINAL_XY = np.array([-0.02, -0.16])  # tray centre, world frame
 PEG_NOMINAL_XY = np.array([0.04, 0.14])
 HOLE_RADIUS = 0.0075
-PEG_RADIUS = 0.0060
-PEG_HALF_LEN = 0.009  # half-height of the peg's cylindrical shank
-CHAMFER = (0.0045, 0.003)  # top radius and height of the frustum chamfer on the peg tip
+# A sliding fit as on a real gear bore: 0.5 mm radial clearance and a 1 mm x 1.5 mm chamfer, so the
+# lead-in the open-loop insert can rely on is about 1.5 mm (a 1.5 mm clearance and 3 mm chamfer let it
+# capture ~4 mm grasp offsets, half the physical ones).
+PEG_RADIUS = 0.0070
+PEG_HALF_LEN = 0.00975  # half-height of the peg's cylindrical shank
+CHAMFER = (0.0060, 0.0015)  # top radius and height of the frustum chamfer on the peg tip
 PLATE_HALF_Z = 0.006
 PEG_TOP_ABOVE_PLATE = 2 * PEG_HALF_LEN + CHAMFER[1]
 SEATED_TOL = 0.014  # the gear base within this of the plate (and centred) counts as seated

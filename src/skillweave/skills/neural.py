@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +49,7 @@ class NeuralPolicyConfig:
         action_key: feature holding the target action / joint targets, (A,).
         state_key: optional vector feature concatenated to the latent.
         encoder: ``"small"`` | ``"resnet18"`` | ``"resnet50"``.
+        encoder_kwargs: passed to ``networks.make_encoder`` (e.g. ``{"width": 16}`` for a narrow ResNet).
         feature_dim / latent_dim / hidden: encoder output, VAE latent and policy MLP widths.
         n_mixtures: MDN components over the action.
         vae_weight / beta: weight of the VAE loss and of its KL term.
@@ -60,6 +61,7 @@ class NeuralPolicyConfig:
     action_key: str = "action"
     state_key: str | None = None
     encoder: str = "small"
+    encoder_kwargs: dict[str, Any] = field(default_factory=dict)
     feature_dim: int = 64
     latent_dim: int = 16
     hidden: tuple[int, ...] = (128, 128)
@@ -78,6 +80,9 @@ class NeuralPolicyConfig:
 
     def __post_init__(self) -> None:
         self.hidden = tuple(self.hidden)
+        if not isinstance(self.encoder_kwargs, dict):
+            raise InvalidInputError(f"encoder_kwargs must be a dict, got {type(self.encoder_kwargs).__name__}")
+        self.encoder_kwargs = dict(self.encoder_kwargs)
         if self.action_mode not in ("mode", "mean", "sample"):
             raise InvalidInputError(f"action_mode must be 'mode', 'mean' or 'sample', got {self.action_mode!r}")
 
@@ -85,7 +90,7 @@ class NeuralPolicyConfig:
 class _PolicyNet(nn.Module):
     def __init__(self, cfg: NeuralPolicyConfig, img: FeatureNormalizer, state_dim: int, action_dim: int) -> None:
         super().__init__()
-        self.encoder = make_encoder(cfg.encoder, img.in_shape, cfg.feature_dim)
+        self.encoder = make_encoder(cfg.encoder, img.in_shape, cfg.feature_dim, **cfg.encoder_kwargs)
         self.mu = nn.Linear(cfg.feature_dim, cfg.latent_dim)
         self.logvar = nn.Linear(cfg.feature_dim, cfg.latent_dim)
         self.decoder = ConvDecoder(cfg.latent_dim, img.in_shape)
