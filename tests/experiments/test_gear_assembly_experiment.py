@@ -87,7 +87,10 @@ def test_rollout_dynamics_shapes_and_learned_effect():
 
 def test_quick_is_the_same_models_and_code_path():
     quick, full = make_config(True, None), make_config(False, None)
-    assert model_paths(quick, Path("m")) == model_paths(full, Path("m")) and quick.trials < full.trials
+    # --quick trains and reads the same models (it only leaves out Table 1's deep heads)
+    pq, pf = model_paths(quick, Path("m")), model_paths(full, Path("m"))
+    assert pq.items() <= pf.items() and quick.trials < full.trials
+    assert set(pf) - set(pq) == {"cnn_insert_resnet18", "cnn_insert_resnet50"}
     changed = make_config(False, None)
     changed.cnn_epochs = {**changed.cnn_epochs, "insert": 1}
     p, q = model_paths(full, Path("m")), model_paths(changed, Path("m"))

@@ -62,3 +62,27 @@ def test_delta_to_env():
     a = delta_to_env(np.r_[np.full(7, 0.1), 3.0], obs)
     np.testing.assert_allclose(a[:7], np.arange(7) + 0.1)
     assert a[7] == 1.0
+
+
+def test_open_loop_insert_needs_a_centred_grasp_and_the_expert_corrects(world):
+    """0.5 mm clearance and a 1 mm chamfer: MP's open-loop insert is blocked by a 6-7 mm grasp offset
+    (seed 6), the expert's visually corrected insert seats the same grasp."""
+    from skillweave.skills.gear import expert_insert_action, seated
+
+    env, kin, cfg = world
+    rng = np.random.default_rng(0)
+    for kind in ("mp", "expert"):
+        obs, _ = env.reset(seed=6)
+        for task in ("pick", "move"):
+            obs, *_ = run_activation(MPSkill(task, task, kin, cfg), env, obs, rng, 300)
+        assert abs(env.grasp_offset()[0]) > 0.004
+        if kind == "mp":
+            sk = MPSkill("MP_insert", "insert", kin, cfg)
+            obs, *_ = run_activation(sk, env, obs, rng, 300)
+            assert not env.inserted() and "guarded move stopped" in sk.result().message
+        else:
+            for _ in range(45):
+                if seated(obs):
+                    break
+                obs, *_ = env.step(expert_insert_action(kin, obs, cfg, rng))
+            assert env.inserted()

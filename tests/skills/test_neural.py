@@ -86,3 +86,20 @@ def test_policy_with_state_input_and_bad_inputs():
         pol.act(np.zeros((2, 8, 8, 3), np.uint8), np.zeros((2, 2)))
     with pytest.raises(InvalidInputError, match="lacks feature"):
         NeuralPolicy(NeuralPolicyConfig(image_key="observation.images.other")).fit(eps)
+
+
+def test_narrow_resnet_head_through_encoder_kwargs(tmp_path):
+    rng = np.random.default_rng(1)
+    cfg = NeuralPolicyConfig(image_key="observation.images.cam", encoder="resnet18", encoder_kwargs={"width": 8},
+                             epochs=1, feature_dim=16, latent_dim=4, hidden=(16,), batch_size=60, n_mixtures=2)
+    pol = NeuralPolicy(cfg)
+    pol.fit(_episodes(4, rng))
+    first_conv = next(m for m in pol.net.encoder.modules() if isinstance(m, torch.nn.Conv2d))
+    assert first_conv.out_channels == 8
+    pol.save(tmp_path / "pol")
+    again = NeuralPolicy.load(tmp_path / "pol")
+    assert again.config.encoder_kwargs == {"width": 8}
+    imgs = np.concatenate([e["observation.images.cam"] for e in _episodes(1, rng)])
+    np.testing.assert_allclose(again.act(imgs[:3]), pol.act(imgs[:3]), atol=1e-5)
+    with pytest.raises(InvalidInputError, match="encoder_kwargs"):
+        NeuralPolicyConfig(encoder_kwargs=[("width", 8)])

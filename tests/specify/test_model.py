@@ -83,3 +83,40 @@ def test_keypoint_head_and_variants_train():
         assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
     with pytest.raises(InvalidInputError, match="encoder_head"):
         SpecificationModel(SpecificationConfig(encoder_head="pool"))
+
+
+def _blob_scenes(rng, n_scenes, per_scene):
+    """Grey table with two dark disks near the diagonal; valid = the Bézier path keeps clear of both."""
+    yy, xx = np.mgrid[0:100, 0:100]
+    px, py = (xx + 0.5) / 100, 1 - (yy + 0.5) / 100  # table coords, row 0 at the top
+    images, zs, scene, valid = [], [], [], []
+    for i in range(n_scenes):
+        c = rng.uniform(0.25, 0.75, size=(2, 1)) + rng.uniform(-0.15, 0.15, size=(2, 2))
+        img = np.full((100, 100, 3), 180, np.uint8)
+        for ck in c:
+            img[(px - ck[0]) ** 2 + (py - ck[1]) ** 2 < 0.07**2] = 40
+        z = rng.uniform(0, 1, size=(per_scene, 2))
+        pts = bezier_path(z, START, GOAL, 80)
+        d = np.linalg.norm(pts[:, :, None] - c, axis=-1).min((1, 2))
+        keep = np.abs(d - 0.12) > 0.03  # no borderline examples, like the demonstrators
+        images.append(img)
+        zs.append(z[keep])
+        valid.append(d[keep] > 0.12)
+        scene += [i] * int(keep.sum())
+    return np.stack(images), np.array(scene), np.concatenate(zs), np.concatenate(valid)
+
+
+def test_path_pooling_generalises_to_unseen_layouts():
+    """C pools encoder maps along Bz⁻¹(z_θ): 'the path crosses the blob' transfers to new blob positions."""
+    rng = np.random.default_rng(3)
+    images, scene, z, valid = _blob_scenes(rng, 8, 16)
+    cfg = SpecificationConfig(user_types=("avoid",), steps=200, seed=0, coord_channels=True)
+    data = SpecificationData(images, scene, z, valid, ["avoid"] * len(z))
+    model = SpecificationModel(cfg).fit(data)
+    t_images, t_scene, t_z, t_valid = _blob_scenes(rng, 6, 30)
+    acc = ((model.predict_proba(t_images, t_z, "avoid", scene=t_scene) > 0.5) == t_valid).mean()
+    assert acc > 0.97  # the thesis head (path_points=0) reaches 0.94 here: it memorises layouts
+    path = model.edit(t_images[0], t_z[t_scene == 0][:4], "avoid", steps=5)
+    assert path.shape == (6, 4, 2) and np.isfinite(path).all()
+    with pytest.raises(InvalidInputError, match="path_layers"):
+        SpecificationModel(SpecificationConfig(path_layers=(3,)))

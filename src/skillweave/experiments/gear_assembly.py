@@ -40,7 +40,7 @@ DELTA = "action.delta"
 
 @dataclass
 class Config:
-    """Settings of the reproduction (``--quick`` only lowers the evaluation trials).
+    """Settings of the reproduction (``--quick`` lowers the trials and leaves out Table 1's deep heads).
 
     Args:
         trials: evaluation trials per Table 2/Table 1 cell (seeds 0..trials-1).
@@ -52,6 +52,8 @@ class Config:
         cnn_epochs / vae_epochs / gse_epochs: training epochs.
         horizon / n_samples: composer lookahead n and samples S.
         fault_cooldown: decisions a failed (FAILURE/VIOLATION) skill sits out; ``None``: the episode.
+        demo_insert_noise: σ (m) of the perturbation executed in the insert demonstrations (labels clean).
+        demo_hold_steps: steps the demonstrator holds the seated gear still at the end (GSE labels).
     """
 
     trials: int = 10
@@ -74,6 +76,8 @@ class Config:
     n_samples: int = 8
     max_activations: int = 12
     fault_cooldown: int | None = None  # a skill that failed or was stopped is not re-selected in that episode
+    demo_insert_noise: float = 0.0015
+    demo_hold_steps: int = 40
     demo_seed0: int = 1000
     gse_seed0: int = 1100
     dyn_seed0: int = 2000
@@ -101,7 +105,8 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     A hash covers the artifact's own settings and the hashes of its inputs, so changing e.g. the CNN
     epochs retrains the CNNs and what was learned from their rollouts, but reuses demonstrations and VAEs.
     """
-    demo = _h("demos-v3", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0)
+    demo = _h("demos-v4", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0,
+               cfg.demo_insert_noise, cfg.demo_hold_steps)
     vae = _h(demo, cfg.latent_dim, cfg.vae_epochs, cfg.vae_frame_stride)
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
                        cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width)
@@ -121,7 +126,8 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    cfg = Config(trials=4 if quick else 10)
+    # --quick leaves out Table 1's deep heads (their training alone is ~10 min on one core)
+    cfg = Config(trials=4, heads=("small",)) if quick else Config()
     if seeds is not None:
         cfg.trials = int(seeds)
     return cfg
@@ -183,13 +189,23 @@ def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
         for _ in range(45):
             if seated(obs):
                 break
-            a = expert_insert_action(kin, obs, scfg, rng)
-            _record(frames, obs, a, "insert")
+            # DART-style: the executed command is perturbed (σ = cfg.demo_insert_noise), the label is the
+            # expert's clean correction from the state reached, so the demonstrations show recoveries
+            label = expert_insert_action(kin, obs, scfg, rng, noise=0.0)
+            a = expert_insert_action(kin, obs, scfg, rng, noise=cfg.demo_insert_noise)
+            _record(frames, obs, label, "insert")
             obs, *_ = env.step(a)
     except PlanningFailure:
         ok = False
+    # The demonstrator holds the seated gear still for a while (phase "seated": not a BC target, but the
+    # GSE's progress labels then rise through the insertion and saturate only once the gear is seated).
+    hold = cfg.demo_hold_steps if ok and seated(obs) else 0
+    for _ in range(hold):
+        a = np.concatenate([obs[STATE][:7], [1.0]])
+        _record(frames, obs, a, "seated")
+        obs, *_ = env.step(a)
     # the last frame: the final state, holding still
-    _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "insert")
+    _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "seated" if hold else "insert")
     out = {k: np.stack([f[k] for f in frames]) for k in (HEAD, WRIST, STATE, DELTA)}
     out["phase"] = np.array([f["phase"] for f in frames])
     out["success"] = bool(ok and env.inserted())

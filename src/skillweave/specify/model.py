@@ -1,9 +1,12 @@
 """Specification model (§4.4, Fig 24, Eq. 11): conv (β-)VAE over the scene + validity classifier C_s.
 
 E(I) → z_I ∈ R^15 (conv 16-8-4, 3×3, stride 2, then a linear layer), a deconvolutional decoder D(z_I),
-and a 3-layer MLP C(z_I, z_θ, s) → p(valid). The user type s enters the classifier as a one-hot (or
-any convex blend of one-hots), so do(S := s) interventions and interpolation between specifications
-are both inputs to the same network. Loss (Eq. 11): α·reconstruction + β·KL + BCE.
+and a 3-layer MLP C(z_I, z_θ, s) → p(valid). By default (``path_points`` > 0) C also sees the
+encoder's second conv maps pooled (max, mean) along the decoded path Bz⁻¹(z_θ): "this path passes
+over that item" is then a local, translation-equivariant feature instead of something the MLP must
+learn from z_I on a few dozen scenes (a deviation from Fig 24; docs/specify.md). The user type s
+enters the classifier as a one-hot (or any convex blend of one-hots), so do(S := s) interventions and
+interpolation between specifications are both inputs to the same network. Loss (Eq. 11): α·reconstruction + β·KL + BCE.
 
 Variants (§4.7.2): ``full`` (α, β ≠ 0), ``ae`` (β = 0, deterministic encoder) and ``classifier``
 (α = β = 0). Everything works on a user's own data: any 100×100 RGB scenes, point sequences from
@@ -42,6 +45,10 @@ class SpecificationConfig:
     hidden: int = 128
     encoder_head: str = "flatten"  # "flatten" (Fig 24) or "keypoints": soft-argmax of the 4 maps → linear
     keypoint_log_temp: float = 1.5  # initial log inverse temperature of the soft-argmax
+    path_points: int = 48  # > 0: C also sees encoder maps pooled along Bz⁻¹(z_θ) at this many points
+    path_layers: tuple[int, ...] = (2,)  # conv layers whose ReLU maps are pooled (1: 16 ch at 50², 2: 8 at 25²)
+    z_dropout: float = 0.0  # dropout on z_I at C's input during training (against memorising scenes)
+    coord_channels: bool = False  # CoordConv: append normalised x / y channels to the encoder input
     alpha: float = 5.0  # × mean squared pixel error
     beta: float = 1e-3  # × KL per scene (nats)
     lr: float = 3e-3
@@ -51,6 +58,7 @@ class SpecificationConfig:
     recon_batch: int = 4  # images of each scene batch that are decoded (an unbiased, cheaper Eq. 11 term)
     sample_for_classifier: bool = False  # C sees a sample of q(z_I | I) (True) or its mean
     augment: bool = True  # start↔goal-preserving mirror symmetries of the table (needs symmetric start/goal)
+    colour_augment: bool = True  # random RGB channel permutation per scene and step (item colour ≠ identity)
     endpoint_tol: float = 0.02
     seed: int = 0
     extra: dict = field(default_factory=dict)
@@ -65,6 +73,7 @@ class SpecificationConfig:
         self.user_types = tuple(self.user_types)
         self.start, self.goal = tuple(map(float, self.start)), tuple(map(float, self.goal))
         self.channels = tuple(self.channels)
+        self.path_layers = tuple(self.path_layers)
 
 
 class SpecificationNet(nn.Module):
@@ -78,10 +87,18 @@ class SpecificationNet(nn.Module):
         self.head = cfg.encoder_head
         if self.head not in ("keypoints", "flatten"):
             raise InvalidInputError(f"encoder_head must be 'keypoints' or 'flatten', got {self.head!r}")
+        self.coord = cfg.coord_channels
         self.conv = nn.Sequential(
-            nn.Conv2d(3, c1, 3, 2, 1), nn.ReLU(), nn.Conv2d(c1, c2, 3, 2, 1), nn.ReLU(),
+            nn.Conv2d(5 if self.coord else 3, c1, 3, 2, 1), nn.ReLU(), nn.Conv2d(c1, c2, 3, 2, 1), nn.ReLU(),
             nn.Conv2d(c2, c3, 3, 1 if self.head == "keypoints" else 2, 1),
         )
+        self.path_points = cfg.path_points
+        self.z_dropout = cfg.z_dropout
+        st, gl = np.array(cfg.start), np.array(cfg.goal)
+        self.register_buffer("start", torch.as_tensor(st, dtype=torch.float32), persistent=False)
+        self.register_buffer("goal", torch.as_tensor(gl, dtype=torch.float32), persistent=False)
+        self.z_centre = torch.as_tensor((st + gl) / 2, dtype=torch.float32)
+        self.z_scale = float(np.linalg.norm(gl - st))
         n_feat = 3 * c3 if self.head == "keypoints" else flat
         self.fc = nn.Linear(n_feat, 2 * cfg.latent_dim)
         self.log_temp = nn.Parameter(torch.full((), float(cfg.keypoint_log_temp)))
@@ -91,7 +108,11 @@ class SpecificationNet(nn.Module):
             nn.ConvTranspose2d(c2, c1, 3, 2, 1, output_padding=1), nn.ReLU(),
             nn.ConvTranspose2d(c1, 3, 3, 2, 1, output_padding=1), nn.Sigmoid(),
         )
-        n_in = cfg.latent_dim + 2 + len(cfg.user_types)
+        if not cfg.path_layers or not set(cfg.path_layers) <= {1, 2}:
+            raise InvalidInputError(f"path_layers must be a non-empty subset of (1, 2), got {cfg.path_layers}")
+        self.path_layers = tuple(cfg.path_layers)
+        n_path = 2 * sum(c1 if layer == 1 else c2 for layer in self.path_layers)
+        n_in = cfg.latent_dim + 2 + len(cfg.user_types) + (n_path if self.path_points else 0)
         self.classifier = nn.Sequential(
             nn.Linear(n_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
             nn.Linear(cfg.hidden, 1),
@@ -100,9 +121,21 @@ class SpecificationNet(nn.Module):
 
     def encode(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """images (B, 3, H, W) in [0, 1] → (mu, logvar), each (B, latent_dim)."""
+        mu, logvar, _ = self.encode_maps(images)
+        return mu, logvar
+
+    def encode_maps(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+        """images (B, 3, H, W) → (mu, logvar) (B, latent_dim) and the ReLU maps of conv 1 and 2."""
         # items stand out against the per-image background (median colour), whatever the table shade
         centred = (images - images.flatten(2).median(-1).values[..., None, None]) * 4.0
-        maps = self.conv(centred)
+        if self.coord:
+            b, _, h, w = centred.shape
+            ys = torch.linspace(1, -1, h)[:, None].expand(h, w)
+            xs = torch.linspace(-1, 1, w)[None, :].expand(h, w)
+            centred = torch.cat([centred, torch.stack([xs, ys]).expand(b, 2, h, w)], dim=1)
+        first = self.conv[:2](centred)
+        mid = self.conv[2:4](first)
+        maps = self.conv[4](mid)
         if self.head == "flatten":
             feat = nn.functional.relu(maps).flatten(1)
         else:  # where each map fires (soft-argmax, table-like coordinates in [-1, 1]) and how strongly
@@ -113,15 +146,43 @@ class SpecificationNet(nn.Module):
             xs = torch.linspace(-1, 1, w).repeat(h)
             feat = torch.cat([(att * xs).sum(-1), (att * ys).sum(-1), flat.logsumexp(-1) / 10.0], dim=-1)
         mu, logvar = self.fc(feat).chunk(2, dim=-1)
-        return mu, logvar.clamp(-8, 4)
+        return mu, logvar.clamp(-8, 4), [first, mid]
+
+    def path_pool(self, maps: list[torch.Tensor | None], z_theta: torch.Tensor) -> torch.Tensor:
+        """Max and mean of the ``path_layers`` maps (each (N, C_l, h_l, w_l), rows of each z) along the
+        Bézier paths of z_theta (N, 2) → (N, 2 Σ C_l)."""
+        z = z_theta * self.z_scale + self.z_centre
+        t = torch.linspace(0, 1, self.path_points)[None, :, None]
+        pts = (1 - t) ** 2 * self.start + 2 * t * (1 - t) * z[:, None, :] + t**2 * self.goal  # (N, P, 2)
+        grid = torch.stack([2 * pts[..., 0] - 1, 1 - 2 * pts[..., 1]], dim=-1)[:, None]  # row 0 = top
+        out = []
+        for layer in self.path_layers:
+            vals = nn.functional.grid_sample(maps[layer - 1], grid, align_corners=False).squeeze(2)  # (N, C, P)
+            out += [vals.amax(-1), vals.mean(-1)]
+        return torch.cat(out, dim=-1)
 
     def decode(self, z_img: torch.Tensor) -> torch.Tensor:
         h = self.decoder_fc(z_img).view(-1, self.c3, self.side, self.side)
         return self.decoder(h)
 
-    def logit(self, z_img: torch.Tensor, z_theta: torch.Tensor, s: torch.Tensor) -> torch.Tensor:
-        """Validity logit; z_img (N, K), z_theta (N, 2) normalised, s (N, n_types) → (N,)."""
-        return self.classifier(torch.cat([z_img, z_theta, s], dim=-1)).squeeze(-1)
+    def rows_of(self, maps: list[torch.Tensor], index: torch.Tensor) -> list[torch.Tensor | None] | None:
+        """Per-row copies (index (N,)) of the pooled layers' maps; None where unused or pooling is off."""
+        if not self.path_points:
+            return None
+        return [m[index] if i + 1 in self.path_layers else None for i, m in enumerate(maps)]
+
+    def logit(self, z_img: torch.Tensor, z_theta: torch.Tensor, s: torch.Tensor,
+              maps: list[torch.Tensor | None] | None = None) -> torch.Tensor:
+        """Validity logit; z_img (N, K), z_theta (N, 2) normalised, s (N, n_types) → (N,).
+
+        ``maps``: each row's conv-1 / conv-2 ReLU maps (``rows_of``), needed when ``path_points`` > 0.
+        """
+        parts = [nn.functional.dropout(z_img, self.z_dropout, self.training), z_theta, s]
+        if self.path_points:
+            if maps is None:
+                raise InvalidInputError("this model pools encoder maps along the path: pass maps")
+            parts.append(self.path_pool(maps, z_theta))
+        return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
 
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
@@ -255,7 +316,11 @@ class SpecificationModel:
             local = torch.full((n_img,), -1, dtype=torch.long)
             local[batch] = torch.arange(len(batch))
             rows = torch.cat([order[offsets[b]: offsets[b] + counts[b]] for b in batch.tolist()])
-            mu, logvar = self.net.encode(imgs[batch])
+            x = imgs[batch]
+            if cfg.colour_augment:
+                perm = torch.argsort(torch.rand(len(batch), 3, generator=gen), dim=1)
+                x = x[torch.arange(len(batch))[:, None], perm]
+            mu, logvar, maps = self.net.encode_maps(x)
             loss = torch.zeros(())
             rec = kl = torch.zeros(())
             if cfg.alpha > 0:
@@ -263,7 +328,7 @@ class SpecificationModel:
                 z_rec = mu[r]
                 if cfg.beta > 0:
                     z_rec = z_rec + torch.randn(z_rec.shape, generator=gen) * (0.5 * logvar[r]).exp()
-                rec = ((self.net.decode(z_rec) - imgs[batch[r]]) ** 2).mean()
+                rec = ((self.net.decode(z_rec) - x[r]) ** 2).mean()
                 loss = loss + cfg.alpha * rec
             if cfg.beta > 0:
                 kl = (-0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(-1)).mean()
@@ -273,7 +338,8 @@ class SpecificationModel:
                 zc = mu
                 if cfg.sample_for_classifier and cfg.beta > 0:
                     zc = mu + torch.randn(mu.shape, generator=gen) * (0.5 * logvar).exp()
-                logits = self.net.logit(zc[local[scene[rows]]], zn[rows], s[rows])
+                li = local[scene[rows]]
+                logits = self.net.logit(zc[li], zn[rows], s[rows], self.net.rows_of(maps, li))
                 w = torch.where(v[rows] > 0.5, pos_w, torch.ones(()))
                 bce = nn.functional.binary_cross_entropy_with_logits(logits, v[rows], weight=w)
                 loss = loss + bce
@@ -325,7 +391,7 @@ class SpecificationModel:
         Returns:
             array, shape (n,).
         """
-        zi = self.net.encode(images_to_tensor(images, self.cfg.image_size))[0]
+        zi, _, maps = self.net.encode_maps(images_to_tensor(images, self.cfg.image_size))
         z = check_finite(np.atleast_2d(z), "control points z")
         if scene is None:
             scene = np.zeros(len(z), int) if len(zi) == 1 else np.arange(len(z))
@@ -333,7 +399,12 @@ class SpecificationModel:
         if len(scene) != len(z) or scene.max() >= len(zi):
             raise InvalidInputError("scene must give one valid image index per control point")
         s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z), -1)
-        return torch.sigmoid(self.net.logit(zi[scene], self._norm_z(z), s)).numpy()
+        zn, out = self._norm_z(z), []
+        for i in range(0, len(z), 256):  # chunks bound the per-row copies of the maps
+            r = slice(i, i + 256)
+            m = self.net.rows_of(maps, torch.as_tensor(scene[r]))
+            out.append(torch.sigmoid(self.net.logit(zi[scene[r]], zn[r], s[r], m)))
+        return torch.cat(out).numpy()
 
     def predict_trajectories(self, image: np.ndarray, trajectories: Sequence[np.ndarray],
                              user_type: str) -> np.ndarray:
@@ -373,8 +444,10 @@ class SpecificationModel:
         Returns:
             array, shape (steps + 1, n, 2): the path of every control point (first row = z0).
         """
-        zi = self.net.encode(images_to_tensor(image, self.cfg.image_size))[0].detach()
+        zi, _, maps = self.net.encode_maps(images_to_tensor(image, self.cfg.image_size))
+        zi = zi.detach()
         z0 = check_finite(np.atleast_2d(z0), "initial control points")
+        m = self.net.rows_of([mp.detach() for mp in maps], torch.zeros(len(z0), dtype=torch.long))
         zn = self._norm_z(z0).clone().requires_grad_(True)
         s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z0), -1)
         opt = torch.optim.Adam([zn], lr=lr)
@@ -382,7 +455,7 @@ class SpecificationModel:
         c = (np.array(self.cfg.start) + np.array(self.cfg.goal)) / 2
         path = [z0.copy()]
         for _ in range(steps):
-            logit = self.net.logit(zi.expand(len(z0), -1), zn, s)
+            logit = self.net.logit(zi.expand(len(z0), -1), zn, s, m)
             loss = -nn.functional.logsigmoid(logit).sum()
             opt.zero_grad()
             loss.backward()
@@ -413,6 +486,7 @@ class SpecificationModel:
             raise InvalidInputError(f"{folder} must hold config.json and model.safetensors")
         doc = json.loads((folder / "config.json").read_text())
         box = doc.pop("z_box", None)
+        doc.setdefault("path_points", 0)  # checkpoints from before path pooling have the Fig 24 classifier
         model = cls(SpecificationConfig(**doc))
         model.net.load_state_dict(load_file(str(folder / "model.safetensors")))
         model.net.eval()
