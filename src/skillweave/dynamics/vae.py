@@ -3,8 +3,6 @@ reconstruction and by the per-skill dynamics predictions (so predicted futures c
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -15,11 +13,9 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import make_decoder, make_encoder
-from skillweave.networks.checkpoint import load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.networks.checkpoint import load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
-
-NORMALIZATION_FILE = "normalization.json"
 
 
 @dataclass
@@ -159,23 +155,15 @@ class VAE:
         """Write ``config.json`` + ``model.safetensors`` + ``normalization.json``."""
         self._need()
         assert self.net is not None and self.norm is not None
-        d = save_checkpoint(directory, "VAE", {"config": dataclasses.asdict(self.config)}, self.net.state_dict())
-        (d / NORMALIZATION_FILE).write_text(json.dumps(self.norm.to_dict(), indent=2))
-        return d
+        return save_model(directory, "VAE", self.config, self.net.state_dict(), self.norm.to_dict())
 
     @classmethod
     def load(cls, directory: str | Path) -> VAE:
         """Load a VAE written by :meth:`save`."""
         d = Path(directory)
-        meta, tensors = load_checkpoint(d, "VAE")
-        try:
-            cfg = VAEConfig(**meta["config"])
-        except TypeError as e:
-            raise InvalidInputError(f"{d}/config.json has unknown or missing VAE settings: {e}") from e
-        if not (d / NORMALIZATION_FILE).is_file():
-            raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE}")
+        cfg, _, tensors, stats = load_model(d, "VAE", VAEConfig)
         vae = cls(cfg)
-        vae.norm = FeatureNormalizer.from_dict(json.loads((d / NORMALIZATION_FILE).read_text()))
+        vae.norm = FeatureNormalizer.from_dict(stats)
         vae.net = _VAENet(cfg, vae.norm.in_shape)
         load_state_strict(vae.net, tensors, f"VAE checkpoint {d}")
         vae.net.eval()

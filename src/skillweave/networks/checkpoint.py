@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import torch
 from safetensors.torch import load_file, save_file
@@ -15,6 +16,9 @@ from skillweave.core.validation import InvalidInputError
 
 CONFIG_FILE = "config.json"
 WEIGHTS_FILE = "model.safetensors"
+NORMALIZATION_FILE = "normalization.json"
+
+C = TypeVar("C")
 
 
 def save_checkpoint(directory: str | Path, kind: str, config: dict[str, Any], tensors: dict[str, torch.Tensor]) -> Path:
@@ -66,3 +70,31 @@ def load_state_strict(module: nn.Module, tensors: dict[str, torch.Tensor], where
             parts.append(f"unexpected weights {unexpected[:4]}")
         raise InvalidInputError(f"{where}: config.json does not match model.safetensors ({', '.join(parts)})")
     module.load_state_dict(sub)
+
+
+def save_model(
+    directory: str | Path, kind: str, config: Any, tensors: dict[str, torch.Tensor], normalization: Any, **extra: Any
+) -> Path:
+    """Checkpoint a model with a dataclass ``config``: ``config.json`` (config + ``extra``),
+    ``model.safetensors``, and its JSON-able ``normalization`` stats in ``normalization.json`` beside them."""
+    d = save_checkpoint(directory, kind, {"config": dataclasses.asdict(config), **extra}, tensors)
+    (d / NORMALIZATION_FILE).write_text(json.dumps(normalization, indent=2))
+    return d
+
+
+def load_model(
+    directory: str | Path, kind: str, config_cls: type[C]
+) -> tuple[C, dict[str, Any], dict[str, torch.Tensor], Any]:
+    """Read a :func:`save_model` checkpoint: ``(config, extra, tensors, normalization)``.
+
+    Unknown or missing config fields and a missing ``normalization.json`` raise InvalidInputError.
+    """
+    d = Path(directory)
+    meta, tensors = load_checkpoint(d, kind)
+    try:
+        config = config_cls(**meta.pop("config"))
+    except (TypeError, KeyError) as e:
+        raise InvalidInputError(f"{d / CONFIG_FILE} has unknown or missing {kind} settings: {e}") from e
+    if not (d / NORMALIZATION_FILE).is_file():
+        raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE} (normalisation stats)")
+    return config, meta, tensors, json.loads((d / NORMALIZATION_FILE).read_text())

@@ -9,7 +9,6 @@ concatenated before the MDN.
 from __future__ import annotations
 
 import dataclasses
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,12 +22,11 @@ from skillweave.core.episode import Episode, check_episodes
 from skillweave.core.interfaces import ScoreDistribution
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import MDNHead, make_encoder, mdn_nll
-from skillweave.networks.checkpoint import load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer
 from skillweave.networks.training import TrainReport, train_minibatch
 
 Inputs = Mapping[str, np.ndarray] | np.ndarray
-NORMALIZATION_FILE = "normalization.json"
 
 
 @dataclass
@@ -200,28 +198,21 @@ class GoalScoreEstimator:
         """Write ``config.json``, ``model.safetensors`` and ``normalization.json`` into ``directory``."""
         if self.net is None:
             raise RuntimeError("nothing to save: the estimator is not trained")
-        d = save_checkpoint(
+        return save_model(
             directory,
             "GoalScoreEstimator",
-            {"config": dataclasses.asdict(self.config), "frame_shapes": [list(n.frame_shape) for n in self.norms]},
+            self.config,
             self.net.state_dict(),
+            [n.to_dict() for n in self.norms],
+            frame_shapes=[list(n.frame_shape) for n in self.norms],
         )
-        (d / NORMALIZATION_FILE).write_text(json.dumps([n.to_dict() for n in self.norms], indent=2))
-        return d
 
     @classmethod
     def load(cls, directory: str | Path) -> GoalScoreEstimator:
         """Load a checkpoint written by :meth:`save`; a config that does not match the weights is an error."""
         d = Path(directory)
-        meta, tensors = load_checkpoint(d, "GoalScoreEstimator")
-        try:
-            cfg = GSEConfig(**meta["config"])
-        except TypeError as e:
-            raise InvalidInputError(f"{d}/config.json has unknown or missing GSE settings: {e}") from e
-        norm_path = d / NORMALIZATION_FILE
-        if not norm_path.is_file():
-            raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE} (normalisation stats)")
-        norms = [FeatureNormalizer.from_dict(x) for x in json.loads(norm_path.read_text())]
+        cfg, _, tensors, stats = load_model(d, "GoalScoreEstimator", GSEConfig)
+        norms = [FeatureNormalizer.from_dict(x) for x in stats]
         if len(norms) != len(cfg.feature_keys):
             raise InvalidInputError(
                 f"{d}: {NORMALIZATION_FILE} has stats for {len(norms)} features, config names {len(cfg.feature_keys)}"

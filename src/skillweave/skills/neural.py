@@ -8,8 +8,6 @@ Optionally a state vector (``state_key``) is concatenated to z.
 
 from __future__ import annotations
 
-import dataclasses
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,11 +31,9 @@ from skillweave.networks import (
     mdn_nll,
     mdn_sample,
 )
-from skillweave.networks.checkpoint import load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.networks.checkpoint import load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
 from skillweave.networks.training import TrainReport, train_minibatch
-
-NORMALIZATION_FILE = "normalization.json"
 
 
 @dataclass
@@ -228,27 +224,18 @@ class NeuralPolicy:
         """Write ``config.json`` + ``model.safetensors`` + ``normalization.json``."""
         if self.net is None:
             raise RuntimeError("nothing to save: the policy is not trained")
-        d = save_checkpoint(
-            directory, "NeuralPolicy", {"config": dataclasses.asdict(self.config)}, self.net.state_dict()
+        return save_model(
+            directory, "NeuralPolicy", self.config, self.net.state_dict(),
+            {k: v.to_dict() for k, v in self.norms.items()},
         )
-        (d / NORMALIZATION_FILE).write_text(json.dumps({k: v.to_dict() for k, v in self.norms.items()}, indent=2))
-        return d
 
     @classmethod
     def load(cls, directory: str | Path) -> NeuralPolicy:
         """Load a policy written by :meth:`save`; mismatched config and weights raise InvalidInputError."""
         d = Path(directory)
-        meta, tensors = load_checkpoint(d, "NeuralPolicy")
-        try:
-            cfg = NeuralPolicyConfig(**meta["config"])
-        except TypeError as e:
-            raise InvalidInputError(f"{d}/config.json has unknown or missing policy settings: {e}") from e
-        if not (d / NORMALIZATION_FILE).is_file():
-            raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE}")
+        cfg, _, tensors, stats = load_model(d, "NeuralPolicy", NeuralPolicyConfig)
         pol = cls(cfg)
-        pol.norms = {
-            k: FeatureNormalizer.from_dict(v) for k, v in json.loads((d / NORMALIZATION_FILE).read_text()).items()
-        }
+        pol.norms = {k: FeatureNormalizer.from_dict(v) for k, v in stats.items()}
         pol.net = pol._build()
         load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}")
         pol.net.eval()
