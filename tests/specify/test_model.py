@@ -81,6 +81,12 @@ def test_keypoint_head_and_variants_train():
         model = SpecificationModel(cfg).fit(data)
         assert model.encode(images).shape == (3, 15)
         assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
+    cfg = SpecificationConfig(user_types=("left",), steps=3, path_layers=(1, 2), path_blur=1, coord_channels=True,
+                              z_dropout=0.5)
+    data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * 12, cfg)
+    model = SpecificationModel(cfg).fit(data)
+    assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
+    assert np.isfinite(model.edit(images[0], data.z[:2], "left", steps=2)).all()
     with pytest.raises(InvalidInputError, match="encoder_head"):
         SpecificationModel(SpecificationConfig(encoder_head="pool"))
 

@@ -46,6 +46,7 @@ class SpecificationConfig:
     encoder_head: str = "flatten"  # "flatten" (Fig 24) or "keypoints": soft-argmax of the 4 maps → linear
     keypoint_log_temp: float = 1.5  # initial log inverse temperature of the soft-argmax
     path_points: int = 48  # > 0: C also sees encoder maps pooled along Bz⁻¹(z_θ) at this many points
+    path_blur: int = 0  # > 0: box-blur the pooled maps (kernel 2·this + 1) so edits get gradients inside items
     path_layers: tuple[int, ...] = (2,)  # conv layers whose ReLU maps are pooled (1: 16 ch at 50², 2: 8 at 25²)
     z_dropout: float = 0.0  # dropout on z_I at C's input during training (against memorising scenes)
     coord_channels: bool = False  # CoordConv: append normalised x / y channels to the encoder input
@@ -94,6 +95,7 @@ class SpecificationNet(nn.Module):
         )
         self.path_points = cfg.path_points
         self.z_dropout = cfg.z_dropout
+        self.path_blur = cfg.path_blur
         st, gl = np.array(cfg.start), np.array(cfg.goal)
         self.register_buffer("start", torch.as_tensor(st, dtype=torch.float32), persistent=False)
         self.register_buffer("goal", torch.as_tensor(gl, dtype=torch.float32), persistent=False)
@@ -157,7 +159,11 @@ class SpecificationNet(nn.Module):
         grid = torch.stack([2 * pts[..., 0] - 1, 1 - 2 * pts[..., 1]], dim=-1)[:, None]  # row 0 = top
         out = []
         for layer in self.path_layers:
-            vals = nn.functional.grid_sample(maps[layer - 1], grid, align_corners=False).squeeze(2)  # (N, C, P)
+            mp = maps[layer - 1]
+            if self.path_blur:
+                k = 2 * self.path_blur + 1
+                mp = nn.functional.avg_pool2d(mp, k, 1, self.path_blur, count_include_pad=False)
+            vals = nn.functional.grid_sample(mp, grid, align_corners=False).squeeze(2)  # (N, C, P)
             out += [vals.amax(-1), vals.mean(-1)]
         return torch.cat(out, dim=-1)
 
