@@ -20,9 +20,9 @@ import torch
 from movement_primitives.dmp import DMP
 
 from skillweave.core.interfaces import Dynamics
-from skillweave.core.skill import Skill
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.networks.checkpoint import load_checkpoint, save_checkpoint
+from skillweave.skills.plan import PlanPlayingSkill
 
 
 @dataclass
@@ -132,7 +132,7 @@ class DMPModel:
         return m
 
 
-class DMPSkill(Skill):
+class DMPSkill(PlanPlayingSkill):
     """Skill that plays a DMP from the current state to a goal.
 
     S_ω is ``shared_state[state_key][dims]`` (or the whole observation when ``state_key`` is None); A_ω
@@ -170,18 +170,8 @@ class DMPSkill(Skill):
         n = model.n_dims
         space = gym.spaces.Box(low, high, (n,), np.float64)
         act_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64) if action == "delta" else space
-        super().__init__(name, space, act_space, dynamics)
-        self.model, self.goal, self.state_key = model, goal, state_key
-        self.dims = None if dims is None else list(dims)
-        self.action_mode, self._to_env, self._can_start = action, to_env, can_start
-        self.plan = np.zeros((0, n))
-        self._i = 0
-        self._shared: Any = None
-
-    def observe(self, shared_state: Any) -> np.ndarray:
-        x = shared_state[self.state_key] if self.state_key is not None else shared_state
-        x = np.asarray(x, dtype=np.float64).reshape(-1)
-        return x[self.dims] if self.dims is not None else x
+        super().__init__(name, space, act_space, state_key, dims, to_env, can_start, dynamics)
+        self.model, self.goal, self.action_mode = model, goal, action
 
     def goal_for(self, shared_state: Any) -> np.ndarray:
         """The goal used when the skill starts in ``shared_state``."""
@@ -191,25 +181,9 @@ class DMPSkill(Skill):
             return np.asarray(self.goal(shared_state), dtype=np.float64)
         return np.asarray(self.goal, dtype=np.float64)
 
-    def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
-        super().on_selected(shared_state, rng)
-        self.plan = self.model.rollout(self.observe(shared_state), self.goal_for(shared_state))[1:]
-        self._i = 0
-
-    def step(self, shared_state: Any) -> Any:
-        self._shared = shared_state
-        return super().step(shared_state)
+    def make_plan(self, start: np.ndarray, shared_state: Any) -> np.ndarray:
+        return self.model.rollout(start, self.goal_for(shared_state))[1:]
 
     def act(self, observation: np.ndarray) -> np.ndarray:
-        target = self.plan[min(self._i, len(self.plan) - 1)]
-        self._i += 1
-        return target.copy() if self.action_mode == "target" else target - observation
-
-    def to_env_action(self, action: np.ndarray) -> Any:
-        return self._to_env(action, self._shared) if self._to_env is not None else action
-
-    def can_start(self, shared_state: Any) -> bool:
-        return True if self._can_start is None else bool(self._can_start(shared_state))
-
-    def termination(self, shared_state: Any) -> float:
-        return 1.0 if self._i >= len(self.plan) else 0.0
+        target = self.next_waypoint()
+        return target if self.action_mode == "target" else target - observation

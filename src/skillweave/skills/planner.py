@@ -14,13 +14,13 @@ import gymnasium as gym
 import numpy as np
 
 from skillweave.core.interfaces import Dynamics
-from skillweave.core.skill import Skill
 from skillweave.core.validation import InvalidInputError
+from skillweave.skills.plan import PlanPlayingSkill
 
 TargetFn = Callable[[Any], np.ndarray]
 
 
-class WaypointPlannerSkill(Skill):
+class WaypointPlannerSkill(PlanPlayingSkill):
     """Straight-line planner over ``shared_state[state_key][dims]``.
 
     A_ω is the next waypoint (n_dims,). β_ω = 1 once the plan is played, or earlier when ``done``
@@ -54,19 +54,9 @@ class WaypointPlannerSkill(Skill):
         if step_size <= 0:
             raise InvalidInputError(f"planner step_size must be > 0, got {step_size}")
         space = gym.spaces.Box(-np.inf, np.inf, (n_dims,), np.float64)
-        super().__init__(name, space, space, dynamics)
+        super().__init__(name, space, space, state_key, dims, to_env, can_start, dynamics)
         self.n_dims, self.targets, self.step_size = n_dims, targets, float(step_size)
-        self.state_key = state_key
-        self.dims = None if dims is None else list(dims)
-        self._to_env, self._can_start, self._done = to_env, can_start, done
-        self.plan = np.zeros((0, n_dims))
-        self._i = 0
-        self._shared: Any = None
-
-    def observe(self, shared_state: Any) -> np.ndarray:
-        x = shared_state[self.state_key] if self.state_key is not None else shared_state
-        x = np.asarray(x, dtype=np.float64).reshape(-1)
-        return x[self.dims] if self.dims is not None else x
+        self._done = done
 
     def plan_from(self, start: np.ndarray, shared_state: Any) -> np.ndarray:
         """Waypoints, shape (n, n_dims), from ``start`` through the targets (``start`` excluded)."""
@@ -80,27 +70,10 @@ class WaypointPlannerSkill(Skill):
             cur = wp
         return np.concatenate(out)
 
-    def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
-        super().on_selected(shared_state, rng)
-        self.plan = self.plan_from(self.observe(shared_state), shared_state)
-        self._i = 0
-
-    def step(self, shared_state: Any) -> Any:
-        self._shared = shared_state
-        return super().step(shared_state)
-
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        wp = self.plan[min(self._i, len(self.plan) - 1)]
-        self._i += 1
-        return wp.copy()
-
-    def to_env_action(self, action: np.ndarray) -> Any:
-        return self._to_env(action, self._shared) if self._to_env is not None else action
-
-    def can_start(self, shared_state: Any) -> bool:
-        return True if self._can_start is None else bool(self._can_start(shared_state))
+    def make_plan(self, start: np.ndarray, shared_state: Any) -> np.ndarray:
+        return self.plan_from(start, shared_state)
 
     def termination(self, shared_state: Any) -> float:
         if self._done is not None and self._done(shared_state):
             return 1.0
-        return 1.0 if self._i >= len(self.plan) else 0.0
+        return super().termination(shared_state)
