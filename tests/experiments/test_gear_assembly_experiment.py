@@ -80,9 +80,26 @@ def test_dropped_gear_mid_move_reselects_pick_up():
 def test_rollout_dynamics_shapes_and_learned_effect():
     roll = [np.column_stack([np.linspace(0, 1, 31), np.zeros(31)]) for _ in range(3)]
     dyn = RolloutDynamics.from_rollouts(roll, n_steps=10)
-    out = dyn.sample(np.zeros((2, 2)), 10, 4, np.random.default_rng(0))
+    out = dyn.sample(np.full((2, 2), 0.02), 10, 4, np.random.default_rng(0))
     assert out.shape == (2, 4, 10, 2)
-    np.testing.assert_allclose(out[:, :, -1, 0], 1.0, atol=0.05)
+    np.testing.assert_allclose(out[:, :, -1, 0], 1.0, atol=1e-9)  # ends on the recorded end state
+    assert np.all(np.diff(out[..., 0], axis=2) > 0)  # and gets there along the recording
+    # a saved model (sources/deltas) reloads to the same predictions
+    again = RolloutDynamics(*dyn.arrays().values(), n_phases=10)
+    np.testing.assert_allclose(again.sample(np.zeros((1, 2)), 10, 3, np.random.default_rng(1)),
+                               dyn.sample(np.zeros((1, 2)), 10, 3, np.random.default_rng(1)))
+
+
+def test_rollout_dynamics_keeps_failure_modes_and_weighs_neighbours_equally():
+    # 7 of 10 recorded activations reach 1, 3 stall at 0.2: the failures must survive into the prediction
+    ok = [np.column_stack([np.linspace(0, 1, 21), np.full(21, i * 1e-3)]) for i in range(7)]
+    bad = [np.column_stack([np.linspace(0, 0.2, 21), np.full(21, (7 + i) * 1e-3)]) for i in range(3)]
+    dyn = RolloutDynamics.from_rollouts(ok + bad, n_steps=10, k=10)
+    ends = dyn.sample(np.zeros((4, 2)), 10, 10, np.random.default_rng(0))[:, :, -1, 0]
+    # stratified: 10 samples over 10 neighbours take each recorded activation once, from every state
+    np.testing.assert_allclose(np.sort(ends, axis=1), np.sort(np.r_[np.full(3, 0.2), np.ones(7)])[None].repeat(4, 0))
+    # a chained one-step model would mix them; the expected end (what Eq. 10 scores) is exactly 0.76
+    np.testing.assert_allclose(ends.mean(1), 0.76)
 
 
 def test_quick_is_the_same_models_and_code_path():
@@ -97,3 +114,11 @@ def test_quick_is_the_same_models_and_code_path():
     assert p["cnn_insert_small"] != q["cnn_insert_small"] and p["dynamics"] != q["dynamics"]
     assert p["demos"] == q["demos"] and p["vae_head"] == q["vae_head"]  # upstream artifacts are reused
     assert make_config(True, 3).trials == 3
+    # the optional DAgger round retrains only the insert heads (and what depends on them); without it (the
+    # default), the behaviour-cloned insert is the insert
+    dagger = make_config(False, None)
+    dagger.dagger_rollouts = 20
+    d = model_paths(dagger, Path("m"))
+    assert p["cnn_insert_small"].name.split("-")[1] == d["cnn_insert_bc"].name.split("-")[1]
+    assert d["cnn_insert_small"] != p["cnn_insert_small"] and d["cnn_move_small"] == p["cnn_move_small"]
+    assert d["dynamics"] != p["dynamics"] and d["vae_head"] == p["vae_head"]

@@ -121,3 +121,23 @@ def test_bad_inputs_name_the_problem(tmp_path):
         GoalScoreEstimator.load(tmp_path / "g")
     with pytest.raises(InvalidInputError, match=r"no config\.json"):
         GoalScoreEstimator.load(tmp_path / "missing")
+
+
+def test_view_ensemble_scorer_averages_views_on_their_own_columns():
+    from skillweave.scoring import ViewEnsembleScorer
+
+    class First:
+        def score(self, s):
+            return s[:, 0]
+
+    states = np.array([[0.2, 9.0, 0.6], [0.4, 9.0, 1.0]])
+    ens = ViewEnsembleScorer([(First(), slice(0, 1)), (First(), np.array([2]))])
+    np.testing.assert_allclose(ens.score(states), [0.4, 0.7])
+    weighted = ViewEnsembleScorer([(First(), slice(0, 1)), (First(), np.array([2]))], weights=[3, 1])
+    np.testing.assert_allclose(weighted.score(states), [0.3, 0.55])
+    with pytest.raises(InvalidInputError, match="at least one"):
+        ViewEnsembleScorer([])
+    with pytest.raises(InvalidInputError, match="non-negative"):
+        ViewEnsembleScorer([(First(), slice(0, 1))], weights=[-1])
+    with pytest.raises(InvalidInputError, match=r"shape \(N, d\)"):
+        ens.score(np.zeros(3))

@@ -3,13 +3,13 @@
 Pipeline (models are cached under ``out_dir/models`` keyed by a hash of the settings that shape them):
 1. 50 scripted teleoperation-like full-task demonstrations (tray pick-up with its physical grasp offsets,
    straight move, visually corrected insert) + 5 more for the Goal Score Estimator.
-2. VAEs on the head and wrist images; the planning state is [z_head, z_wrist].
-3. CNN pick/move/insert policies (BC + VAE loss, MDN over Δ joint targets) from the 50 demonstrations;
-   Table 1's deeper heads for the insert.
-4. DMPs per sub-task from MP (OMPL RRT-Connect) trajectories.
-5. Per-skill latent dynamics from each skill's own rollouts (nearest-neighbour transition model).
-6. GSE (MDN) on the planning states of the 5 demonstrations; per-camera GSEs for Fig 20.
-7. Evaluation: Table 2 (per sub-task and full task per method, composed), Table 1, Fig 20, frame strip.
+2. VAEs on the head and wrist images and CNN pick/move/insert policies (BC + VAE loss, MDN over Δ joint
+   targets) from the 50 demonstrations, trained in parallel cells; Table 1's deeper heads for the insert
+   (optionally after a DAgger round, off by default). Planning state: [z_head, z_wrist, z_insert].
+3. DMPs per sub-task from MP (OMPL RRT-Connect) trajectories.
+4. Per-skill latent dynamics from each skill's own rollouts (retrieval of whole recorded activations).
+5. Per-camera GSEs (MDN) on the planning states of the 5 demonstrations; G is their mean (Eq. 10, Fig 20).
+6. Evaluation: Table 2 (per sub-task and full task per method, composed), Table 1, Fig 20, frame strip.
 """
 
 from __future__ import annotations
@@ -50,8 +50,13 @@ class Config:
         heads: encoder heads of the CNN insert for Table 1 (the first is used in Table 2).
         image_size: camera resolution.
         cnn_epochs / vae_epochs / gse_epochs: training epochs.
+        gse_input_noise: ``GSEConfig.input_noise`` of the per-camera GSEs (smooths between the 5 demonstrations).
         horizon / n_samples: composer lookahead n and samples S.
         fault_cooldown: decisions a failed (FAILURE/VIOLATION) skill sits out; ``None``: the episode.
+        tie_tolerance: ``ComposerConfig.tie_tolerance``; MP and DMP pick/move are equally reliable here and
+            their predicted scores differ by less than the GSE resolves, so the listed order decides.
+        dagger_rollouts: rollouts of the behaviour-cloned CNN insert whose visited states the scripted expert
+            labels (one DAgger round); every insert head is then trained on demonstrations + these labels.
         demo_insert_noise: σ (m) of the perturbation executed in the insert demonstrations (labels clean).
         demo_hold_steps: steps the demonstrator holds the seated gear still at the end (GSE labels).
     """
@@ -71,11 +76,15 @@ class Config:
     vae_epochs: int = 8
     vae_frame_stride: int = 8
     gse_epochs: int = 150
+    gse_input_noise: float = 0.3
     latent_dim: int = 8
     horizon: int = 10
-    n_samples: int = 8
+    n_samples: int = 10  # a multiple of RolloutDynamics.k: every retrieved neighbour weighs the same
     max_activations: int = 12
     fault_cooldown: int | None = None  # a skill that failed or was stopped is not re-selected in that episode
+    tie_tolerance: float = 0.01  # E[G] closer than this to the best counts as a tie (first listed: MP, DMP, CNN)
+    dagger_rollouts: int = 0  # measured, not adopted (docs/gear-assembly.md)
+    dagger_seed0: int = 4000
     demo_insert_noise: float = 0.0015
     demo_hold_steps: int = 40
     demo_seed0: int = 1000
@@ -111,17 +120,23 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
                        cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width)
            for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
+    bc_insert = cnn[("insert", "small")]  # the behaviour-cloned insert whose rollouts the expert relabels
+    dagger = _h("dagger-v1", bc_insert, cfg.dagger_rollouts, cfg.dagger_seed0)
+    if cfg.dagger_rollouts:
+        cnn.update({("insert", hd): _h(v, dagger) for (t, hd), v in cnn.items() if t == "insert"})
     dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0)
     dyn = _h("planning-v2", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
              cfg.horizon, cfg.dyn_seed0)
-    gse = _h("planning-v2", vae, cnn[("insert", "small")], demo, cfg.gse_epochs)
+    gse = _h("planning-v3", vae, cnn[("insert", "small")], demo, cfg.gse_epochs, cfg.gse_input_noise)
     p = {"demos": root / f"demos-{demo}.npz"}
     p.update({f"vae_{c}": root / f"vae_{c}-{vae}" for c in ("head", "wrist")})
     p.update({f"cnn_{t}_{hd}": root / f"cnn_{t}_{hd}-{v}" for (t, hd), v in cnn.items()})
+    p["cnn_insert_bc"] = root / f"cnn_insert_bc-{bc_insert}"
+    p["dagger"] = root / f"dagger-{dagger}.npz"
     p.update({f"dmp_{t}": root / f"dmp_{t}-{dmp}" for t in TASKS})
     p["dynamics"] = root / f"dynamics-{dyn}.safetensors"
     p["dynamics_stats"] = root / f"dynamics-{dyn}.json"
-    p.update({n: root / f"{n}-{gse}" for n in ("gse", "gse_head", "gse_wrist")})
+    p.update({n: root / f"{n}-{gse}" for n in ("gse_head", "gse_wrist")})
     return p
 
 
@@ -213,6 +228,41 @@ def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
     return out
 
 
+def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
+    """One DAgger rollout: MP pick and move, then the CNN insert ``policy`` acts while the expert labels."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.compose.composer import run_activation
+    from skillweave.skills.gear import MPSkill, cnn_initiation, delta_to_env, expert_insert_action, seated
+    from skillweave.skills.neural import NeuralPolicy
+
+    env = _env(cfg)
+    kin, scfg = _kin()
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    frames: list[dict[str, Any]] = []
+    for task in ("pick", "move"):
+        sk = MPSkill(f"MP_{task}", task, kin, scfg)
+        if not sk.can_start(obs):
+            break
+        obs, *_ = run_activation(sk, env, obs, rng, 300)
+    if cnn_initiation("insert", scfg)(obs):
+        pol = NeuralPolicy.load(policy)
+        for _ in range(50):  # the CNN insert's step cap
+            if seated(obs):
+                break
+            _record(frames, obs, expert_insert_action(kin, obs, scfg, rng, noise=0.0), "insert")
+            a = pol.act(obs[WRIST], np.asarray(obs[STATE], np.float64)[None], rng=rng)
+            a = np.clip(np.asarray(a, np.float64), [-0.1] * 7 + [-1.0], [0.1] * 7 + [1.0])  # the CNN skill's bounds
+            obs, *_ = env.step(delta_to_env(a, obs))
+    if not frames:  # no usable start (pick/move failed): an empty record keeps the cell's layout
+        _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "none")
+    out = {k: np.stack([f[k] for f in frames]) for k in (HEAD, WRIST, STATE, DELTA)}
+    out["phase"] = np.array([f["phase"] for f in frames])
+    out["success"] = bool(seated(obs))
+    out["seed"] = seed
+    return out
+
+
 def _mp_reference_cell(seed: int, cfg: Config) -> dict[str, Any]:
     """MP trajectories of the three sub-tasks on one seed (for DMP imitation)."""
     _setup_threads(cfg.torch_threads)
@@ -260,16 +310,28 @@ class GearStateEncoder:
 
 
 class RolloutDynamics:
-    """D_ω learned from the skill's own rollouts: a nearest-neighbour model of phase-subsampled transitions.
+    """D_ω learned from the skill's own rollouts: retrieval of whole recorded activations.
 
-    Each recorded activation (planning states, (T, d)) is resampled at n+1 evenly spaced phases; a step
-    from state s draws one of the k nearest recorded states and applies its recorded transition, so the
-    expectation over samples weighs the outcomes of the k most similar recorded activations.
+    Each recorded activation (planning states, (T, d)) is resampled at n+1 evenly spaced phases. A
+    prediction from state s draws one of the k recorded activations whose start is nearest to s and
+    follows it, blending from s into the recording: ŝ_t = r_t + (1 − t/n)(s − r_0), so it begins at s
+    and ends at the recorded end state r_n. Whole activations are followed rather than chaining one-step
+    transitions of different rollouts, so a skill's failure modes survive into the prediction (with 3
+    failed of 10 recorded CNN moves, ≈ 30% of the samples end where a failed move ended; the chained
+    model mixed failed and successful rollouts after the first phase). Ending on recorded states keeps
+    predictions on the data the GSE was trained on; replaying offsets s + (r_t − r_0) instead moved
+    latents off it (measured: pick scores 0.004–0.38 for the same skill across seeds).
     """
 
-    def __init__(self, sources: np.ndarray, deltas: np.ndarray, k: int = 5) -> None:
+    def __init__(self, sources: np.ndarray, deltas: np.ndarray, n_phases: int, k: int = 5) -> None:
+        """sources / deltas: arrays, shape (R·n_phases, d), rollout after rollout (``from_rollouts``)."""
         self.sources, self.deltas, self.k = np.asarray(sources), np.asarray(deltas), k
         self.scale = self.sources.std(0) + 1e-6
+        r = len(self.sources) // n_phases
+        src = self.sources[: r * n_phases].reshape(r, n_phases, -1)
+        dl = self.deltas[: r * n_phases].reshape(r, n_phases, -1)
+        self.starts = src[:, 0]
+        self.states = src[:, :1] + np.cumsum(dl, 1)  # (R, n, d): r_t for t = 1..n
 
     @classmethod
     def from_rollouts(cls, rollouts: list[np.ndarray], n_steps: int, k: int = 5) -> RolloutDynamics:
@@ -278,19 +340,22 @@ class RolloutDynamics:
             idx = np.linspace(0, len(r) - 1, n_steps + 1).round().astype(int)
             src.append(r[idx[:-1]])
             dst.append(r[idx[1:]] - r[idx[:-1]])
-        return cls(np.concatenate(src), np.concatenate(dst), k)
+        return cls(np.concatenate(src), np.concatenate(dst), n_steps, k)
 
     def sample(self, states: np.ndarray, n_steps: int, n_samples: int, rng: np.random.Generator) -> np.ndarray:
-        b, d = states.shape
-        out = np.empty((b, n_samples, n_steps, d))
-        s = np.repeat(states[:, None, :], n_samples, 1).reshape(-1, d)
-        for t in range(n_steps):
-            dist = (((s[:, None, :] - self.sources[None]) / self.scale) ** 2).sum(-1)
-            nn = np.argsort(dist, 1)[:, : self.k]
-            pick = nn[np.arange(len(s)), rng.integers(0, nn.shape[1], len(s))]
-            s = s + self.deltas[pick]
-            out[:, :, t] = s.reshape(b, n_samples, d)
-        return out
+        b = len(states)
+        n = self.states.shape[1]
+        dist = (((states[:, None, :] - self.starts[None]) / self.scale) ** 2).sum(-1)
+        nn = np.argsort(dist, 1, kind="stable")[:, : min(self.k, len(self.starts))]
+        # stratified draw: sample j takes neighbour (j + offset) mod k, so S ≥ k samples weigh every neighbour
+        # equally and skills compared from the same state are compared on the same recorded starts
+        kk = nn.shape[1]
+        col = (np.arange(n_samples)[None, :] + rng.integers(0, kk, (b, 1))) % kk
+        pick = np.take_along_axis(nn, col, 1)  # (b, S)
+        t = np.minimum(np.arange(n_steps), n - 1)  # a longer horizon holds the activation's end state
+        keep = (1.0 - (t + 1) / n)[None, None, :, None]  # weight of the current state's own deviation
+        dev = states[:, None, None, :] - self.starts[pick][:, :, None, :]
+        return self.states[pick][:, :, t] + keep * dev
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {"sources": self.sources, "deltas": self.deltas}
@@ -298,12 +363,14 @@ class RolloutDynamics:
 
 def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str, Any]:
     P = model_paths(cfg, Path(models))
-    key = f"models:{models}:{heads}:{P['dynamics'].name}:{P['gse'].name}:{P['gse'].exists()}:{P['dynamics'].exists()}"
+    key = (f"models:{models}:{heads}:{P['dynamics'].name}:{P['gse_wrist'].name}:{P['gse_wrist'].exists()}:"
+           f"{P['dynamics'].exists()}")
     if key in _CACHE:
         return _CACHE[key]
     from safetensors.numpy import load_file
 
     from skillweave.dynamics.vae import VAE
+    from skillweave.scoring.adapters import ViewEnsembleScorer
     from skillweave.scoring.gse import GoalScoreEstimator
     from skillweave.skills.dmp import DMPModel
     from skillweave.skills.neural import NeuralPolicy
@@ -314,13 +381,17 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
         "dmp": {t: DMPModel.load(P[f"dmp_{t}"]) for t in TASKS},
     }
     m["encoder"] = GearStateEncoder(VAE.load(P["vae_head"]), VAE.load(P["vae_wrist"]), m["cnn"]["insert"])
-    if P["gse"].exists():
-        m["gse"] = GoalScoreEstimator.load(P["gse"])
+    if P["gse_head"].exists() and P["gse_wrist"].exists():
+        enc: GearStateEncoder = m["encoder"]
+        m["gse_views"] = {"head": GoalScoreEstimator.load(P["gse_head"]),
+                          "wrist": GoalScoreEstimator.load(P["gse_wrist"])}
+        m["gse"] = ViewEnsembleScorer([(m["gse_views"]["head"], enc.head_slice()),
+                                       (m["gse_views"]["wrist"], enc.wrist_slice())])
     dyn = P["dynamics"]
     if dyn.exists():
         arr = load_file(str(dyn))
         names = {k.rsplit(".", 1)[0] for k in arr}
-        m["dynamics"] = {n: RolloutDynamics(arr[f"{n}.sources"], arr[f"{n}.deltas"]) for n in names}
+        m["dynamics"] = {n: RolloutDynamics(arr[f"{n}.sources"], arr[f"{n}.deltas"], cfg.horizon) for n in names}
     _CACHE[key] = m
     return m
 
@@ -429,7 +500,8 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
         composer = Composer(list(lib.values()), m["gse"], m["encoder"],
                             ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples,
                                            max_activations=cfg.max_activations, max_steps_per_activation=200,
-                                           no_applicable="stop", fault_cooldown=cfg.fault_cooldown))
+                                           no_applicable="stop", fault_cooldown=cfg.fault_cooldown,
+                                           tie_tolerance=cfg.tie_tolerance))
         wrapped = _FrameRecorder(env, frames) if record else env
         trace = composer.run(wrapped, seed=seed)
         out.update(success=bool(trace.success), sequence=[d.chosen for d in trace.decisions if d.chosen],
@@ -473,13 +545,46 @@ def _episodes(demos: list[dict[str, Any]], phase: str | None, stride: int = 1) -
     return eps
 
 
+def _load_rollouts(path: Path) -> list[dict[str, Any]]:
+    """Demonstrations / DAgger rollouts saved by :func:`_train` (plain arrays, no pickles)."""
+    z = np.load(path, allow_pickle=False)
+    return [{k: z[f"{i}/{k}"] for k in (HEAD, WRIST, STATE, DELTA, "phase", "success", "seed")}
+            for i in range(int(z["n"]))]
+
+
+def _fit_cell(kind: str, out: str, cfg: Config, models: str, task: str = "", head: str = "small") -> str:
+    """Train one artifact from the cached demonstrations (a VAE, or a CNN policy) and save it to ``P[out]``."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.dynamics.vae import VAE, VAEConfig
+    from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig
+
+    P = model_paths(cfg, Path(models))
+    demos = _load_rollouts(P["demos"])
+    if kind == "vae":
+        key = HEAD if out == "vae_head" else WRIST
+        imgs = np.concatenate([x[key] for x in demos])[:: cfg.vae_frame_stride]
+        vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5))
+        vae.fit(imgs)
+        vae.save(P[out])
+        return out
+    eps = _episodes(demos[: cfg.n_demos], task, cfg.cnn_frame_stride.get(task, 1))
+    if task == "insert" and out != "cnn_insert_bc" and cfg.dagger_rollouts:
+        eps += _episodes(_load_rollouts(P["dagger"]), "insert")
+    epochs = cfg.cnn_epochs[task] if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs[task])
+    extra = {"encoder_kwargs": {"width": cfg.resnet_width}} if head != "small" else {}
+    pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
+                                          state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
+                                          latent_dim=16, vae_weight=cfg.cnn_vae_weight[task], **extra))
+    pol.fit(eps)
+    pol.save(P[out])
+    return out
+
+
 def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]) -> None:
     import torch
 
-    from skillweave.dynamics.vae import VAE, VAEConfig
     from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
     from skillweave.skills.dmp import DMPConfig, DMPModel
-    from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig
 
     torch.set_num_threads(cfg.torch_threads)
     models.mkdir(parents=True, exist_ok=True)
@@ -487,9 +592,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     t0 = time.perf_counter()
     demo_file = P["demos"]
     if demo_file.exists():
-        z = np.load(demo_file, allow_pickle=False)
-        n = int(z["n"])
-        demos = [{k: z[f"{i}/{k}"] for k in (HEAD, WRIST, STATE, DELTA, "phase", "success", "seed")} for i in range(n)]
+        demos = _load_rollouts(demo_file)
     else:
         seeds = [cfg.demo_seed0 + i for i in range(cfg.n_demos)] + [cfg.gse_seed0 + i for i in range(cfg.n_gse_demos)]
         demos = run_cells(_demo_cell, [{"seed": s, "cfg": cfg} for s in seeds], backend, desc="demonstrations")
@@ -501,30 +604,33 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
                     "frames": int(sum(len(d[STATE]) for d in bc))}
     log["durations"]["demonstrations_s"] = time.perf_counter() - t0
 
+    # The two VAEs and the behaviour-cloned CNNs need only the demonstrations: one batch of parallel cells.
     t0 = time.perf_counter()
-    for cam, key in (("head", HEAD), ("wrist", WRIST)):
-        d = P[f"vae_{cam}"]
-        if not d.exists():
-            imgs = np.concatenate([x[key] for x in demos])[:: cfg.vae_frame_stride]
-            vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5))
-            vae.fit(imgs, progress=backend.progress)
-            vae.save(d)
-    log["durations"]["vae_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    jobs = [(t, "small") for t in TASKS] + [("insert", h) for h in usable_heads(cfg) if h != "small"]
-    for task, head in jobs:
-        d = P[f"cnn_{task}_{head}"]
-        if d.exists():
-            continue
-        eps = _episodes(bc, task, cfg.cnn_frame_stride.get(task, 1))
-        epochs = cfg.cnn_epochs[task] if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs[task])
-        extra = {"encoder_kwargs": {"width": cfg.resnet_width}} if head != "small" else {}
-        pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
-                                              state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
-                                              latent_dim=16, vae_weight=cfg.cnn_vae_weight[task], **extra))
-        pol.fit(eps, progress=backend.progress)
-        pol.save(d)
+    bc_insert = "cnn_insert_bc" if cfg.dagger_rollouts else "cnn_insert_small"
+    jobs = [{"kind": "vae", "out": f"vae_{cam}"} for cam in ("head", "wrist")]
+    jobs += [{"kind": "cnn", "task": t, "head": "small", "out": f"cnn_{t}_small"} for t in ("pick", "move")]
+    jobs += [{"kind": "cnn", "task": "insert", "head": "small", "out": bc_insert}]
+    todo = [{**j, "cfg": cfg, "models": str(models)} for j in jobs if not P[j["out"]].exists()]
+    if todo:
+        run_cells(_fit_cell, todo, backend, desc="training VAEs and CNN policies")
+    log["durations"]["vae_s"] = 0.0  # trained together with the CNNs (cnn_s)
+    if cfg.dagger_rollouts:
+        # One DAgger round (Ross et al. 2011): the BC insert runs from fresh post-move states, the scripted
+        # expert labels every state it visits, and the insert heads train on demonstrations + those labels.
+        if not P["dagger"].exists():
+            cells = [{"seed": cfg.dagger_seed0 + i, "policy": str(P["cnn_insert_bc"]), "cfg": cfg}
+                     for i in range(cfg.dagger_rollouts)]
+            rolls = run_cells(_dagger_cell, cells, backend, desc="DAgger: expert labels on CNN insert rollouts")
+            flat = {f"{i}/{k}": np.asarray(v) for i, r in enumerate(rolls) for k, v in r.items()}
+            np.savez_compressed(P["dagger"], n=len(rolls), **flat)
+        rolls = _load_rollouts(P["dagger"])
+        log["dagger"] = {"rollouts": len(rolls), "frames": int(sum(len(r[STATE]) for r in rolls)),
+                         "bc_insert_success": float(np.mean([bool(r["success"]) for r in rolls]))}
+    heads = [h for h in ("small", *usable_heads(cfg)) if h != "small" or cfg.dagger_rollouts]
+    todo = [{"kind": "cnn", "task": "insert", "head": h, "out": f"cnn_insert_{h}", "cfg": cfg, "models": str(models)}
+            for h in dict.fromkeys(heads) if not P[f"cnn_insert_{h}"].exists()]
+    if todo:
+        run_cells(_fit_cell, todo, backend, desc="training CNN insert heads")
     log["durations"]["cnn_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -571,13 +677,13 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     m = _load_models(models, cfg, cfg.heads)
     enc = m["encoder"]
     gse_eps = [Episode({"latent": enc.encode_frames(d[HEAD], d[WRIST])}) for d in gse_demos]
-    for name, sl in (("gse", slice(None)), ("gse_head", enc.head_slice()), ("gse_wrist", enc.wrist_slice())):
+    for name, sl in (("gse_head", enc.head_slice()), ("gse_wrist", enc.wrist_slice())):
         d = P[name]
         if d.exists():
             continue
         eps = [Episode({"latent": e["latent"][:, sl]}) for e in gse_eps]
         g = GoalScoreEstimator(GSEConfig(feature_keys=("latent",), epochs=cfg.gse_epochs, n_mixtures=24,
-                                         batch_size=120))
+                                         batch_size=120, input_noise=cfg.gse_input_noise))
         g.fit(eps, progress=backend.progress)
         g.save(d)
     _CACHE.clear()
@@ -651,6 +757,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         "composed_sequences": sequences,
         "composed_faults": [r["faults"] for r in comp],
         "sequence_is_mp_mp_cnn": float(np.mean([s == expected for s in sequences])) if sequences else None,
+        # the first three choices are MP pick, MP move, CNN insert (a failed CNN insert may be re-selected after)
+        "sequence_starts_mp_mp_cnn": float(np.mean([s[:3] == expected for s in sequences])) if sequences else None,
         # the first three choices are some pick, some move, then the CNN insert (MP and DMP are interchangeable)
         "sequence_starts_pick_move_cnn_insert": float(np.mean(
             [len(s) >= 3 and s[0].endswith("_pick") and s[1].endswith("_move") and s[2] == "CNN_insert"
@@ -687,14 +795,11 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from skillweave.scoring.gse import GoalScoreEstimator
-
     m = _load_models(models, cfg, cfg.heads)
     lat = m["encoder"].encode_frames(rec["frames_head"], rec["frames_wrist"])
-    P = model_paths(cfg, models)
     enc: GearStateEncoder = m["encoder"]
-    traces = {"head": GoalScoreEstimator.load(P["gse_head"]).score(lat[:, enc.head_slice()]),
-              "wrist": GoalScoreEstimator.load(P["gse_wrist"]).score(lat[:, enc.wrist_slice()]),
+    traces = {"head": m["gse_views"]["head"].score(lat[:, enc.head_slice()]),
+              "wrist": m["gse_views"]["wrist"].score(lat[:, enc.wrist_slice()]),
               "both": m["gse"].score(lat)}
     fig, ax = plt.subplots(figsize=(7, 3))
     for k, v in traces.items():
