@@ -86,4 +86,3 @@ def test_open_loop_insert_needs_a_centred_grasp_and_the_expert_corrects(world):
                     break
                 obs, *_ = env.step(expert_insert_action(kin, obs, cfg, rng))
             assert env.inserted()
-
