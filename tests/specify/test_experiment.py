@@ -10,7 +10,10 @@ def test_tiny_reproduction_writes_every_key(tmp_path):
                    interp_weights=(0.0, 1.0), rules_examples=(3,), edit_steps=3)
     E.run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "specifications.json").read_text())
-    assert len(doc["accuracy"]["classifier"]["mean"]) == 2 and "q1" in doc["accuracy"]["irl"]
+    acc = doc["accuracy"]["classifier"]
+    # lists are indexed by trajectories per scene 1…9; counts that were not run are null
+    assert acc["per_scene"] == list(range(1, 10)) and len(acc["mean"]) == 9 and "q1" in doc["accuracy"]["irl"]
+    assert all(0 <= x <= 1 for x in acc["mean"][:2]) and acc["mean"][2:] == [None] * 7
     for t in ("careful", "normal", "aggressive"):
         assert t in doc["editing"]
         for o in ("none", "bowl", "plate", "cutlery", "glass"):
@@ -25,3 +28,13 @@ def test_tiny_reproduction_writes_every_key(tmp_path):
     for f in ("fig28_accuracy.png", "fig29_latent.png", "fig30_editing.png", "fig31_envelopes.png",
               "table4_causal.png", "fig4_interpolation.png", "fig31_costmap_path.png"):
         assert (tmp_path / f).exists()
+
+
+def test_quick_keeps_target_counts_and_counts_are_independent():
+    quick = E.make_config(True, None)
+    assert quick.per_scene[0] == 1 and quick.per_scene[-1] == 9 and quick.seeds == 2
+    assert E.make_config(False, 3).per_scene == tuple(range(1, 10))
+    cfg = E.Config(n_train_scenes=2, n_test_scenes=2, model_steps=3, per_scene=(1, 2))
+    both = E.accuracy_cell(1000, "classifier", cfg)["accuracy"]
+    cfg.per_scene = (2,)
+    assert E.accuracy_cell(1000, "classifier", cfg)["accuracy"] == [both[1]]

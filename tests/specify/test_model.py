@@ -1,10 +1,12 @@
+import json
+
 import numpy as np
 import pytest
 import torch
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.specify.bezier import bezier_path
-from skillweave.specify.model import SpecificationConfig, SpecificationData, SpecificationModel
+from skillweave.specify.model import SpecificationConfig, SpecificationData, SpecificationModel, colour_jitter
 
 torch.set_num_threads(1)
 START, GOAL = np.array([0.08, 0.08]), np.array([0.92, 0.92])
@@ -81,8 +83,8 @@ def test_keypoint_head_and_variants_train():
         model = SpecificationModel(cfg).fit(data)
         assert model.encode(images).shape == (3, 15)
         assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
-    cfg = SpecificationConfig(user_types=("left",), steps=3, path_layers=(1, 2), path_blur=1, coord_channels=True,
-                              z_dropout=0.5)
+    cfg = SpecificationConfig(user_types=("left",), steps=3, path_layers=(1, 2, 3), path_blur=1, coord_channels=True,
+                              z_dropout=0.5, hue_rotate=True, contrast_jitter=0.3)
     data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * 12, cfg)
     model = SpecificationModel(cfg).fit(data)
     assert np.isfinite(model.predict_proba(images, data.z, "left", scene=data.scene)).all()
@@ -125,4 +127,70 @@ def test_path_pooling_generalises_to_unseen_layouts():
     path = model.edit(t_images[0], t_z[t_scene == 0][:4], "avoid", steps=5)
     assert path.shape == (6, 4, 2) and np.isfinite(path).all()
     with pytest.raises(InvalidInputError, match="path_layers"):
-        SpecificationModel(SpecificationConfig(path_layers=(3,)))
+        SpecificationModel(SpecificationConfig(path_layers=(4,)))
+
+
+def test_smoothed_edit_escapes_flat_items():
+    """Gaussian-smoothed editing (default) leaves blobs that the plain gradient of log C_s cannot."""
+    rng = np.random.default_rng(5)
+    images, scene, z, valid = _blob_scenes(rng, 8, 16)
+    cfg = SpecificationConfig(user_types=("avoid",), steps=200, seed=0, coord_channels=True)
+    model = SpecificationModel(cfg).fit(SpecificationData(images, scene, z, valid, ["avoid"] * len(z)))
+    t_images, t_scene, t_z, t_valid = _blob_scenes(rng, 6, 30)
+    ok = {}
+    for sigma in (0.0, 0.4):
+        res = []
+        for i in range(6):
+            bad = t_z[(t_scene == i) & ~t_valid][:4]
+            path = model.edit(t_images[i], bad, "avoid", sigma=sigma)
+            res += list(model.predict_proba(t_images[i], path[-1], "avoid") > 0.5)
+        ok[sigma] = float(np.mean(res))
+    assert ok[0.4] >= 0.9 and ok[0.4] > ok[0.0]
+    a = model.edit(t_images[0], t_z[:3], "avoid", steps=4, seed=1)
+    np.testing.assert_array_equal(a, model.edit(t_images[0], t_z[:3], "avoid", steps=4, seed=1))  # fixed draws
+    assert not np.allclose(a, model.edit(t_images[0], t_z[:3], "avoid", steps=4, sigma=0.0))
+    far = model.edit(t_images[0], np.array([[0.95, 0.05], [0.05, 0.95]]), "avoid", steps=10, lr=0.2, clip=True)
+    assert (far >= model.z_low - 1e-6).all() and (far <= model.z_high + 1e-6).all()
+    with pytest.raises(InvalidInputError, match="sigma"):
+        model.edit(t_images[0], t_z[:3], "avoid", sigma=-1.0)
+
+
+def test_z_dropout_one_hides_z_image_and_old_checkpoints_load(tmp_path):
+    rng = np.random.default_rng(6)
+    images = _toy(rng, 3, 4)[0]
+    cfg = SpecificationConfig(user_types=("left",), steps=3, z_dropout=1.0)
+    model = SpecificationModel(cfg)
+    zi = torch.randn(5, 15)
+    zt, s = torch.zeros(5, 2), torch.ones(5, 1)
+    maps = [torch.rand(5, 16, 50, 50), torch.rand(5, 8, 25, 25), torch.rand(5, 4, 13, 13)]
+    torch.testing.assert_close(model.net.logit(zi, zt, s, maps), model.net.logit(zi * 0 + 3, zt, s, maps))
+    # a checkpoint written before conv-3 pooling became the default (no path_layers / z_dropout keys)
+    old = SpecificationModel(SpecificationConfig(user_types=("left",), steps=3, path_layers=(2,)))
+    old.save(tmp_path / "old")
+    doc = json.loads((tmp_path / "old" / "config.json").read_text())
+    del doc["path_layers"], doc["z_dropout"]
+    (tmp_path / "old" / "config.json").write_text(json.dumps(doc))
+    again = SpecificationModel.load(tmp_path / "old")
+    z = rng.uniform(0.1, 0.9, size=(7, 2))
+    np.testing.assert_allclose(again.predict_proba(images[0], z, "left"), old.predict_proba(images[0], z, "left"),
+                               atol=1e-6)
+
+
+def test_known_median_and_colour_jitter():
+    rng = np.random.default_rng(7)
+    x = torch.as_tensor(rng.uniform(0.2, 0.8, size=(2, 3, 100, 100)), dtype=torch.float32)
+    net = SpecificationModel(SpecificationConfig()).net
+    med = x.flatten(2).median(-1).values
+    for a, b in zip(net.encode_maps(x), net.encode_maps(x, med)):
+        torch.testing.assert_close(a, b)
+    grey = torch.full((2, 3, 4, 4), 0.5)
+    torch.testing.assert_close(colour_jitter(grey, torch.Generator().manual_seed(0), True, 0.0), grey)
+    small = 0.5 + 0.1 * (x[:, :, :4, :4] - 0.5)  # no clipping: a rotation about grey keeps the distance to grey
+    rot = colour_jitter(small, torch.Generator().manual_seed(0), True, 0.0)
+    assert not torch.allclose(rot, small)
+    torch.testing.assert_close((rot - rot.mean(1, keepdim=True)).norm(dim=1),
+                               (small - small.mean(1, keepdim=True)).norm(dim=1), atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(rot.mean(1), small.mean(1), atol=1e-6, rtol=1e-5)
+    con = colour_jitter(x, torch.Generator().manual_seed(0), False, 0.5)
+    assert ((con >= 0) & (con <= 1)).all()
+    torch.testing.assert_close(con.flatten(2).median(-1).values, med)

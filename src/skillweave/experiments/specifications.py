@@ -54,7 +54,8 @@ class Config:
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    cfg = Config(seeds=2, n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
+    # quick: 6 of the 9 counts; each count's fit is seeded on its own, so they equal those of a 9-count quick sweep
+    cfg = Config(seeds=2, per_scene=(1, 2, 3, 5, 7, 9), n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
                  causal_permutations=2000, rules_examples=(2, 10, 40)) if quick else Config()
     if seeds is not None:
         cfg.seeds = seeds
@@ -74,7 +75,9 @@ def _data(seed: int, cfg: Config):
 def _model_config(seed: int, variant: str, cfg: Config):
     from skillweave.specify.model import SpecificationConfig
 
-    return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed)
+    # z_I dropout 0.9: with 20 scenes per type (one demonstration each at k = 1) C otherwise learns
+    # scene → label from z_I; measured in docs/specify.md (library default stays 0)
+    return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed, z_dropout=0.9)
 
 
 def _accuracy(predict, test) -> float:
@@ -412,7 +415,19 @@ def _fig28(acc: dict, cfg: Config, out_dir: Path) -> None:
     plt.close(fig)
 
 
-def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
+def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
+    """Accuracy lists indexed by trajectories per scene 1, 2, …, 9 (``None`` where a count was not run)."""
+    counts = list(range(1, max(9, *per_scene) + 1))
+
+    def on(xs: list) -> list:
+        return [xs[per_scene.index(k)] if k in per_scene else None for k in counts]
+
+    return {v: {"mean": on(a["mean"]), "q1": on(a["q1"]), "q3": on(a["q3"]),
+                "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts} for v, a in acc.items()}
+
+
+def main_cell(config: Config, out_dir: str) -> dict:
+    """The main full model (data seed ``config.seed``, all demonstrations) and the sections that use it."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -421,40 +436,67 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     from skillweave.specify.model import SpecificationModel
 
     torch.set_num_threads(1)
+    out, durations, results = Path(out_dir), {}, {}
+    rng = np.random.default_rng(config.seed)
+    t0 = time.perf_counter()
+    train, test = _data(config.seed, config)
+    model = SpecificationModel(_model_config(config.seed, "full", config)).fit(train.all())
+    model.save(out / "model_full")
+    durations["main_model"] = time.perf_counter() - t0
+    for name, fn in (("latent", _latent_section), ("interpolation", _interpolation_section),
+                     ("editing", _editing_section), ("causal", _causal_section)):
+        t0 = time.perf_counter()
+        results[name] = fn(model, test, config, out, rng)
+        durations[name] = time.perf_counter() - t0
+    return {"results": results, "durations": durations}
+
+
+def rules_cell(config: Config, out_dir: str) -> dict:
+    """Table 5 / Fig 31 (CP-SAT) with its own random stream (seed ``config.seed`` + 1)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    t0 = time.perf_counter()
+    rules = _rules_section(config, Path(out_dir), np.random.default_rng(config.seed + 1))
+    return {"rules": rules, "seconds": time.perf_counter() - t0}
+
+
+def _cell(kind: str, **kwargs) -> dict:
+    """One unit of the sweep: a Fig 28 cell, the main-model sections or the CP-SAT sections."""
+    return {"accuracy": accuracy_cell, "main": main_cell, "rules": rules_cell}[kind](**kwargs)
+
+
+def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
+    """Every section; all of them are cells of one process pool (the main model and CP-SAT beside Fig 28)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     durations: dict[str, float] = {}
-    rng = np.random.default_rng(config.seed)
 
     t0 = time.perf_counter()
     data_seeds = [1000 + s for s in range(config.seeds)]
-    cells = [{"seed": s, "variant": v, "cfg": config} for s in data_seeds for v in config.variants]
-    cell_out = run_cells(accuracy_cell, cells, backend, desc="fig28")
+    cells = [{"kind": "main", "config": config, "out_dir": str(out_dir)},
+             {"kind": "rules", "config": config, "out_dir": str(out_dir)}]
+    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for s in data_seeds for v in config.variants]
+    main, rules, *cell_out = run_cells(_cell, cells, backend, desc="specifications")
+    durations["all_cells_wall"] = time.perf_counter() - t0
     acc: dict = {}
     for v in config.variants:
         a = np.array([c["accuracy"] for c in cell_out if c["variant"] == v])
         acc[v] = {"mean": a.mean(0).tolist(), "q1": np.quantile(a, 0.25, axis=0).tolist(),
                   "q3": np.quantile(a, 0.75, axis=0).tolist(), "per_seed": a.tolist()}
     _fig28(acc, config, out_dir)
-    durations["accuracy"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    train, test = _data(config.seed, config)
-    model = SpecificationModel(_model_config(config.seed, "full", config)).fit(train.all())
-    model.save(out_dir / "model_full")
-    durations["main_model"] = time.perf_counter() - t0
-    results: dict = {"accuracy": acc}
-    for name, fn in (("latent", _latent_section), ("interpolation", _interpolation_section),
-                     ("editing", _editing_section), ("causal", _causal_section)):
-        t0 = time.perf_counter()
-        results[name] = fn(model, test, config, out_dir, rng)
-        durations[name] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    rules = _rules_section(config, out_dir, rng)
+    durations["accuracy_cells_cpu"] = float(sum(c["seconds"] for c in cell_out))
+    durations.update(main["durations"])
+    durations["rules"] = rules["seconds"]
+    results: dict = {"accuracy": acc, **main["results"]}
+    rules = rules["rules"]
     results["rules"] = {k: v for k, v in rules.items() if not k.startswith("_")}
     results["planning"] = rules["_plan"]
     results["cp_sat_times"] = rules["_cp_sat"]
-    durations["rules"] = time.perf_counter() - t0
 
     results["targets"] = {
         "full_at_1_ge_0.72": acc["full"]["mean"][0] >= 0.72 if "full" in acc and config.per_scene[0] == 1 else None,
@@ -467,6 +509,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
         "thresholds_inside": all(r[n]["inside"] for r in results["rules"].values() for n in ("T_min", "R_1", "R_2")),
         "envelopes_narrow": all(r["narrows"] for r in results["rules"].values()),
     }
+    results["accuracy"] = _on_counts_1_to_9(acc, config.per_scene)
     write_results(out_dir, "specifications", results, config=config, seeds=data_seeds,
                   durations=durations)
     return results

@@ -47,9 +47,11 @@ class SpecificationConfig:
     keypoint_log_temp: float = 1.5  # initial log inverse temperature of the soft-argmax
     path_points: int = 48  # > 0: C also sees encoder maps pooled along Bz⁻¹(z_θ) at this many points
     path_blur: int = 0  # > 0: box-blur the pooled maps (kernel 2·this + 1) so edits get gradients inside items
-    path_layers: tuple[int, ...] = (2,)  # conv layers whose ReLU maps are pooled (1: 16 ch at 50², 2: 8 at 25²)
-    z_dropout: float = 0.0  # dropout on z_I at C's input during training (against memorising scenes)
+    path_layers: tuple[int, ...] = (2, 3)  # pooled conv ReLU maps (1: 16 ch at 50², 2: 8 at 25², 3: 4 at 13²)
+    z_dropout: float = 0.0  # dropout on z_I at C's input in training (against memorising scenes); 1: C never sees z_I
     coord_channels: bool = False  # CoordConv: append normalised x / y channels to the encoder input
+    edit_sigma: float = 0.4  # editing: initial σ of the Gaussian smoothing of log C_s (normalised z_θ), 0 = off
+    edit_draws: int = 32  # editing: perturbations per start and step when edit_sigma > 0
     alpha: float = 5.0  # × mean squared pixel error
     beta: float = 1e-3  # × KL per scene (nats)
     lr: float = 3e-3
@@ -60,6 +62,8 @@ class SpecificationConfig:
     sample_for_classifier: bool = False  # C sees a sample of q(z_I | I) (True) or its mean
     augment: bool = True  # start↔goal-preserving mirror symmetries of the table (needs symmetric start/goal)
     colour_augment: bool = True  # random RGB channel permutation per scene and step (item colour ≠ identity)
+    hue_rotate: bool = False  # also rotate each scene's colours by a uniform random angle about the grey axis
+    contrast_jitter: float = 0.0  # scale each scene's deviation from its median colour by U(1 − this, 1 + this)
     endpoint_tol: float = 0.02
     seed: int = 0
     extra: dict = field(default_factory=dict)
@@ -110,10 +114,10 @@ class SpecificationNet(nn.Module):
             nn.ConvTranspose2d(c2, c1, 3, 2, 1, output_padding=1), nn.ReLU(),
             nn.ConvTranspose2d(c1, 3, 3, 2, 1, output_padding=1), nn.Sigmoid(),
         )
-        if not cfg.path_layers or not set(cfg.path_layers) <= {1, 2}:
-            raise InvalidInputError(f"path_layers must be a non-empty subset of (1, 2), got {cfg.path_layers}")
+        if not cfg.path_layers or not set(cfg.path_layers) <= {1, 2, 3}:
+            raise InvalidInputError(f"path_layers must be a non-empty subset of (1, 2, 3), got {cfg.path_layers}")
         self.path_layers = tuple(cfg.path_layers)
-        n_path = 2 * sum(c1 if layer == 1 else c2 for layer in self.path_layers)
+        n_path = 2 * sum((c1, c2, c3)[layer - 1] for layer in self.path_layers)
         n_in = cfg.latent_dim + 2 + len(cfg.user_types) + (n_path if self.path_points else 0)
         self.classifier = nn.Sequential(
             nn.Linear(n_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
@@ -126,10 +130,16 @@ class SpecificationNet(nn.Module):
         mu, logvar, _ = self.encode_maps(images)
         return mu, logvar
 
-    def encode_maps(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
-        """images (B, 3, H, W) → (mu, logvar) (B, latent_dim) and the ReLU maps of conv 1 and 2."""
+    def encode_maps(self, images: torch.Tensor, median: torch.Tensor | None = None
+                    ) -> tuple[torch.Tensor, torch.Tensor, list[torch.Tensor]]:
+        """images (B, 3, H, W) → (mu, logvar) (B, latent_dim) and the ReLU maps of conv 1, 2 and 3.
+
+        ``median``: the images' per-channel median colours (B, 3) if already known (computed otherwise).
+        """
+        if median is None:
+            median = images.flatten(2).median(-1).values
         # items stand out against the per-image background (median colour), whatever the table shade
-        centred = (images - images.flatten(2).median(-1).values[..., None, None]) * 4.0
+        centred = (images - median[..., None, None]) * 4.0
         if self.coord:
             b, _, h, w = centred.shape
             ys = torch.linspace(1, -1, h)[:, None].expand(h, w)
@@ -148,7 +158,7 @@ class SpecificationNet(nn.Module):
             xs = torch.linspace(-1, 1, w).repeat(h)
             feat = torch.cat([(att * xs).sum(-1), (att * ys).sum(-1), flat.logsumexp(-1) / 10.0], dim=-1)
         mu, logvar = self.fc(feat).chunk(2, dim=-1)
-        return mu, logvar.clamp(-8, 4), [first, mid]
+        return mu, logvar.clamp(-8, 4), [first, mid, nn.functional.relu(maps)]
 
     def path_pool(self, maps: list[torch.Tensor | None], z_theta: torch.Tensor) -> torch.Tensor:
         """Max and mean of the ``path_layers`` maps (each (N, C_l, h_l, w_l), rows of each z) along the
@@ -181,14 +191,34 @@ class SpecificationNet(nn.Module):
               maps: list[torch.Tensor | None] | None = None) -> torch.Tensor:
         """Validity logit; z_img (N, K), z_theta (N, 2) normalised, s (N, n_types) → (N,).
 
-        ``maps``: each row's conv-1 / conv-2 ReLU maps (``rows_of``), needed when ``path_points`` > 0.
+        ``maps``: each row's conv ReLU maps (``rows_of``), needed when ``path_points`` > 0.
         """
+        if self.z_dropout >= 1:  # C never sees z_I (its input stays, as zeros, so the layout is unchanged)
+            z_img = torch.zeros_like(z_img)
         parts = [nn.functional.dropout(z_img, self.z_dropout, self.training), z_theta, s]
         if self.path_points:
             if maps is None:
                 raise InvalidInputError("this model pools encoder maps along the path: pass maps")
             parts.append(self.path_pool(maps, z_theta))
         return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
+
+
+def colour_jitter(x: torch.Tensor, gen: torch.Generator, hue: bool, contrast: float) -> torch.Tensor:
+    """Per image of x (B, 3, H, W) in [0, 1]: rotate colours by a uniform angle about the grey axis (``hue``)
+    and scale the deviation from the median colour by U(1 − ``contrast``, 1 + ``contrast``); clipped to [0, 1]."""
+    b = len(x)
+    if hue:
+        th = (torch.rand(b, generator=gen) * 2 - 1) * torch.pi
+        u = torch.full((3,), 3**-0.5)
+        ux = torch.tensor([[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]])
+        rot = (th.cos()[:, None, None] * torch.eye(3) + th.sin()[:, None, None] * ux
+               + (1 - th.cos())[:, None, None] * torch.outer(u, u))
+        x = torch.einsum("bij,bjhw->bihw", rot, x)
+    if contrast:
+        med = x.flatten(2).median(-1).values[..., None, None]
+        c = 1 + (torch.rand(b, 1, 1, 1, generator=gen) * 2 - 1) * contrast
+        x = med + (x - med) * c
+    return x.clamp(0, 1)
 
 
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
@@ -311,6 +341,7 @@ class SpecificationModel:
         n_steps = steps or cfg.steps
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_steps, eta_min=cfg.lr * 0.05)
         n_img = len(imgs)
+        medians = imgs.flatten(2).median(-1).values  # once: the encoder's centring colours (half the cost per step)
         # per-scene index lists so a scene mini-batch selects its trajectories
         order = torch.argsort(scene)
         counts = torch.bincount(scene, minlength=n_img)
@@ -322,11 +353,15 @@ class SpecificationModel:
             local = torch.full((n_img,), -1, dtype=torch.long)
             local[batch] = torch.arange(len(batch))
             rows = torch.cat([order[offsets[b]: offsets[b] + counts[b]] for b in batch.tolist()])
-            x = imgs[batch]
-            if cfg.colour_augment:
+            x, med = imgs[batch], medians[batch]
+            if cfg.colour_augment:  # a channel permutation permutes the per-channel medians
                 perm = torch.argsort(torch.rand(len(batch), 3, generator=gen), dim=1)
                 x = x[torch.arange(len(batch))[:, None], perm]
-            mu, logvar, maps = self.net.encode_maps(x)
+                med = med[torch.arange(len(batch))[:, None], perm]
+            if cfg.hue_rotate or cfg.contrast_jitter:
+                x = colour_jitter(x, gen, cfg.hue_rotate, cfg.contrast_jitter)
+                med = None
+            mu, logvar, maps = self.net.encode_maps(x, med)
             loss = torch.zeros(())
             rec = kl = torch.zeros(())
             if cfg.alpha > 0:
@@ -440,16 +475,29 @@ class SpecificationModel:
         return z, labels
 
     def edit(self, image: np.ndarray, z0: np.ndarray, user_type: str | Sequence[float] | dict,
-             steps: int = 30, lr: float = 0.04) -> np.ndarray:
+             steps: int = 30, lr: float = 0.05, sigma: float | None = None, draws: int | None = None,
+             seed: int = 0, clip: bool = True) -> np.ndarray:
         """Move control points towards validity under ``user_type`` by gradient ascent on log C_s.
+
+        With ``sigma`` > 0 each step ascends the Gaussian-smoothed objective mean_j log C_s(z_θ + σ_k ε_j)
+        over ``draws`` fixed draws ε_j (seeded by ``seed``), σ_k falling linearly from ``sigma`` at the
+        first step to 0 after the last (normalised z_θ units): the path-pooled features are flat inside
+        uniformly coloured items, and the perturbed points reach the item borders where the gradient is.
 
         Args:
             image: array, shape (H, W, 3), the scene.
             z0: array, shape (n, 2), initial control points.
+            sigma, draws: smoothing; default ``cfg.edit_sigma`` / ``cfg.edit_draws`` (sigma 0: plain log C_s).
+            clip: after every step, project z_θ onto the box of the training control points (``z_low``,
+                ``z_high``), so edited paths stay within the demonstrated range.
 
         Returns:
             array, shape (steps + 1, n, 2): the path of every control point (first row = z0).
         """
+        sigma = self.cfg.edit_sigma if sigma is None else float(sigma)
+        draws = self.cfg.edit_draws if draws is None else int(draws)
+        if sigma < 0 or draws < 1:
+            raise InvalidInputError(f"edit needs sigma >= 0 and draws >= 1, got sigma={sigma}, draws={draws}")
         zi, _, maps = self.net.encode_maps(images_to_tensor(image, self.cfg.image_size))
         zi = zi.detach()
         z0 = check_finite(np.atleast_2d(z0), "initial control points")
@@ -459,13 +507,25 @@ class SpecificationModel:
         opt = torch.optim.Adam([zn], lr=lr)
         scale = float(np.linalg.norm(np.array(self.cfg.goal) - np.array(self.cfg.start)))
         c = (np.array(self.cfg.start) + np.array(self.cfg.goal)) / 2
+        box = self._norm_z(np.stack([self.z_low, self.z_high]))
         path = [z0.copy()]
-        for _ in range(steps):
-            logit = self.net.logit(zi.expand(len(z0), -1), zn, s, m)
-            loss = -nn.functional.logsigmoid(logit).sum()
+        n, k = len(z0), draws if sigma > 0 else 1
+        eps = torch.randn((k, n, 2), generator=torch.Generator().manual_seed(seed)) if sigma > 0 else None
+        if k > 1:  # every draw of a start sees that start's maps
+            s = s.repeat(k, 1)
+            m = None if m is None else [None if mp is None else mp.repeat(k, 1, 1, 1) for mp in m]
+        for step in range(steps):
+            zk = zn[None].expand(k, n, 2)
+            if eps is not None:
+                zk = zk + sigma * (1 - step / steps) * eps
+            logit = self.net.logit(zi.expand(k * n, -1), zk.reshape(k * n, 2), s, m)
+            loss = -nn.functional.logsigmoid(logit).sum() / k
             opt.zero_grad()
             loss.backward()
             opt.step()
+            if clip:
+                with torch.no_grad():
+                    zn.copy_(torch.maximum(torch.minimum(zn, box[1]), box[0]))
             path.append(zn.detach().numpy() * scale + c)
         return np.stack(path)
 
@@ -493,6 +553,8 @@ class SpecificationModel:
         doc = json.loads((folder / "config.json").read_text())
         box = doc.pop("z_box", None)
         doc.setdefault("path_points", 0)  # checkpoints from before path pooling have the Fig 24 classifier
+        doc.setdefault("path_layers", [2])  # ... and before conv-3 pooling / z_I dropout became defaults
+        doc.setdefault("z_dropout", 0.0)
         model = cls(SpecificationConfig(**doc))
         model.net.load_state_dict(load_file(str(folder / "model.safetensors")))
         model.net.eval()
