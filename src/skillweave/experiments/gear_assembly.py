@@ -176,6 +176,12 @@ def _kin():
     return _CACHE["kin"]
 
 
+FRAME_KEYS = (HEAD, WRIST, STATE, DELTA)  # per-frame arrays of a recorded demonstration / DAgger rollout
+# The CNN skills' action bounds: Δ joint targets (rad per tick) and the gripper command
+CNN_ACTION_LOW = np.r_[np.full(7, -0.1), -1.0]
+CNN_ACTION_HIGH = -CNN_ACTION_LOW
+
+
 def _record(frames: list[dict[str, Any]], obs: dict[str, np.ndarray], action: np.ndarray, phase: str) -> None:
     q = np.asarray(obs[STATE][:7], np.float64)
     frames.append({HEAD: obs[HEAD], WRIST: obs[WRIST], STATE: obs[STATE].astype(np.float32),
@@ -221,11 +227,7 @@ def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
         obs, *_ = env.step(a)
     # the last frame: the final state, holding still
     _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "seated" if hold else "insert")
-    out = {k: np.stack([f[k] for f in frames]) for k in (HEAD, WRIST, STATE, DELTA)}
-    out["phase"] = np.array([f["phase"] for f in frames])
-    out["success"] = bool(ok and env.inserted())
-    out["seed"] = seed
-    return out
+    return _recording(frames, bool(ok and env.inserted()), seed)
 
 
 def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
@@ -252,13 +254,18 @@ def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
                 break
             _record(frames, obs, expert_insert_action(kin, obs, scfg, rng, noise=0.0), "insert")
             a = pol.act(obs[WRIST], np.asarray(obs[STATE], np.float64)[None], rng=rng)
-            a = np.clip(np.asarray(a, np.float64), [-0.1] * 7 + [-1.0], [0.1] * 7 + [1.0])  # the CNN skill's bounds
+            a = np.clip(np.asarray(a, np.float64), CNN_ACTION_LOW, CNN_ACTION_HIGH)
             obs, *_ = env.step(delta_to_env(a, obs))
     if not frames:  # no usable start (pick/move failed): an empty record keeps the cell's layout
         _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "none")
-    out = {k: np.stack([f[k] for f in frames]) for k in (HEAD, WRIST, STATE, DELTA)}
+    return _recording(frames, bool(seated(obs)), seed)
+
+
+def _recording(frames: list[dict[str, Any]], success: bool, seed: int) -> dict[str, Any]:
+    """Stack recorded frames into the arrays :func:`_load_rollouts` reads back."""
+    out: dict[str, Any] = {k: np.stack([f[k] for f in frames]) for k in FRAME_KEYS}
     out["phase"] = np.array([f["phase"] for f in frames])
-    out["success"] = bool(seated(obs))
+    out["success"] = success
     out["seed"] = seed
     return out
 
@@ -420,12 +427,10 @@ def _library(models: Path, cfg: Config, insert_head: str = "small", with_dynamic
         lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
         lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, m["dmp"][t], dynamics=dyn.get(f"DMP_{t}"))
         pol = m["cnn_heads"].get(insert_head, m["cnn"][t]) if t == "insert" else m["cnn"][t]
-        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=-0.1, action_high=0.1, to_env=delta_to_env,
-                                      can_start=cnn_initiation(t, scfg), termination=cnn_termination(t, scfg),
-                                      max_steps=caps[t], dynamics=dyn.get(f"CNN_{t}"))
-        # the CNN's gripper output is in [-1, 1]; widen its bound
-        lib[f"CNN_{t}"].high[7], lib[f"CNN_{t}"].low[7] = 1.0, -1.0
-        lib[f"CNN_{t}"].action_space.high[7], lib[f"CNN_{t}"].action_space.low[7] = 1.0, -1.0
+        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=CNN_ACTION_LOW, action_high=CNN_ACTION_HIGH,
+                                      to_env=delta_to_env, can_start=cnn_initiation(t, scfg),
+                                      termination=cnn_termination(t, scfg), max_steps=caps[t],
+                                      dynamics=dyn.get(f"CNN_{t}"))
     return {n: SafetyShield(s, shield, lambda o: np.asarray(o[STATE][:7], np.float64)) for n, s in lib.items()}
 
 
@@ -541,14 +546,14 @@ def _episodes(demos: list[dict[str, Any]], phase: str | None, stride: int = 1) -
         sel &= np.arange(len(sel)) % stride == 0
         if sel.sum() < 2:
             continue
-        eps.append(Episode({k: d[k][sel] for k in (HEAD, WRIST, STATE, DELTA)}, {"seed": d["seed"]}))
+        eps.append(Episode({k: d[k][sel] for k in FRAME_KEYS}, {"seed": d["seed"]}))
     return eps
 
 
 def _load_rollouts(path: Path) -> list[dict[str, Any]]:
     """Demonstrations / DAgger rollouts saved by :func:`_train` (plain arrays, no pickles)."""
     z = np.load(path, allow_pickle=False)
-    return [{k: z[f"{i}/{k}"] for k in (HEAD, WRIST, STATE, DELTA, "phase", "success", "seed")}
+    return [{k: z[f"{i}/{k}"] for k in (*FRAME_KEYS, "phase", "success", "seed")}
             for i in range(int(z["n"]))]
 
 
@@ -613,7 +618,6 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     todo = [{**j, "cfg": cfg, "models": str(models)} for j in jobs if not P[j["out"]].exists()]
     if todo:
         run_cells(_fit_cell, todo, backend, desc="training VAEs and CNN policies")
-    log["durations"]["vae_s"] = 0.0  # trained together with the CNNs (cnn_s)
     if cfg.dagger_rollouts:
         # One DAgger round (Ross et al. 2011): the BC insert runs from fresh post-move states, the scripted
         # expert labels every state it visits, and the insert heads train on demonstrations + those labels.
@@ -626,9 +630,10 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         rolls = _load_rollouts(P["dagger"])
         log["dagger"] = {"rollouts": len(rolls), "frames": int(sum(len(r[STATE]) for r in rolls)),
                          "bc_insert_success": float(np.mean([bool(r["success"]) for r in rolls]))}
-    heads = [h for h in ("small", *usable_heads(cfg)) if h != "small" or cfg.dagger_rollouts]
+    # Table 1's deeper heads, and the small head too once it trains on the DAgger labels
+    heads = ["small"] * bool(cfg.dagger_rollouts) + [h for h in usable_heads(cfg) if h != "small"]
     todo = [{"kind": "cnn", "task": "insert", "head": h, "out": f"cnn_insert_{h}", "cfg": cfg, "models": str(models)}
-            for h in dict.fromkeys(heads) if not P[f"cnn_insert_{h}"].exists()]
+            for h in heads if not P[f"cnn_insert_{h}"].exists()]
     if todo:
         run_cells(_fit_cell, todo, backend, desc="training CNN insert heads")
     log["durations"]["cnn_s"] = time.perf_counter() - t0
