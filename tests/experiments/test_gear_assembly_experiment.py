@@ -1,5 +1,6 @@
 """The composer on the gear task: a gear dropped mid-move is recorded and pick-up is re-selected."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -122,3 +123,21 @@ def test_quick_is_the_same_models_and_code_path():
     assert p["cnn_insert_small"].name.split("-")[1] == d["cnn_insert_bc"].name.split("-")[1]
     assert d["cnn_insert_small"] != p["cnn_insert_small"] and d["cnn_move_small"] == p["cnn_move_small"]
     assert d["dynamics"] != p["dynamics"] and d["vae_head"] == p["vae_head"]
+
+
+def test_insert_action_settings_key_the_insert_models():
+    import pytest
+
+    from skillweave.core.validation import InvalidInputError
+    from skillweave.experiments.gear_assembly import Config
+
+    base = make_config(False, None)
+    p = model_paths(base, Path("m"))
+    for change in ({"insert_action": "joint" if base.insert_action == "cartesian" else "cartesian"},
+                   {"cnn_min_log_scale": {**base.cnn_min_log_scale, "insert": base.cnn_min_log_scale["insert"] + 1}}):
+        q = model_paths(dataclasses.replace(base, **change), Path("m"))
+        assert q["cnn_insert_small"] != p["cnn_insert_small"] and q["cnn_insert_resnet18"] != p["cnn_insert_resnet18"]
+        assert q["cnn_move_small"] == p["cnn_move_small"] and q["vae_wrist"] == p["vae_wrist"]
+        assert q["dynamics"] != p["dynamics"] and q["gse_wrist"] != p["gse_wrist"]
+    with pytest.raises(InvalidInputError, match="insert_action"):
+        Config(insert_action="polar")

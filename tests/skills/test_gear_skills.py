@@ -9,6 +9,8 @@ from skillweave.skills.gear import (
     GearKinematics,
     GearSkillConfig,
     MPSkill,
+    cartesian_labels,
+    cartesian_to_env,
     delta_to_env,
     initiation,
     mp_reference,
@@ -62,6 +64,19 @@ def test_delta_to_env():
     a = delta_to_env(np.r_[np.full(7, 0.1), 3.0], obs)
     np.testing.assert_allclose(a[:7], np.arange(7) + 0.1)
     assert a[7] == 1.0
+
+
+def test_cartesian_action_roundtrips_through_ik(world):
+    """A Δ grip-site action maps to joint targets that move the grip site by it, and back to the same label."""
+    env, kin, _ = world
+    obs, _ = env.reset(seed=0)
+    q = np.asarray(obs["observation.state"][:7], np.float64)
+    step = np.array([0.002, -0.001, -0.004])
+    a = cartesian_to_env(kin)(np.r_[step, 5.0], obs)
+    assert a.shape == (8,) and a[7] == 1.0
+    label = cartesian_labels(kin, obs["observation.state"][None], np.r_[a[:7] - q, 1.0][None])
+    np.testing.assert_allclose(label[0, :3], step, atol=2e-4)
+    assert label[0, 3] == 1.0
 
 
 def test_open_loop_insert_needs_a_centred_grasp_and_the_expert_corrects(world):

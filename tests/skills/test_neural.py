@@ -6,7 +6,7 @@ import torch
 
 from skillweave.core.episode import Episode
 from skillweave.core.validation import InvalidInputError
-from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig, NeuralSkill
+from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig, NeuralPolicyEnsemble, NeuralSkill
 
 torch.set_num_threads(1)
 
@@ -103,3 +103,37 @@ def test_narrow_resnet_head_through_encoder_kwargs(tmp_path):
     np.testing.assert_allclose(again.act(imgs[:3]), pol.act(imgs[:3]), atol=1e-5)
     with pytest.raises(InvalidInputError, match="encoder_kwargs"):
         NeuralPolicyConfig(encoder_kwargs=[("width", 8)])
+
+
+def test_ensemble_averages_members_and_roundtrips(tmp_path):
+    rng = np.random.default_rng(0)
+    train = _episodes(20, rng)
+    base = dict(image_key="observation.images.cam", epochs=3, feature_dim=16, latent_dim=4, hidden=(32,),
+                batch_size=60, n_mixtures=2)
+    members = [NeuralPolicy(NeuralPolicyConfig(**base, seed=s)) for s in (0, 1)]
+    ens = NeuralPolicyEnsemble(members)
+    ens.fit(train)
+    imgs = np.concatenate([e["observation.images.cam"] for e in train[:2]])
+    np.testing.assert_allclose(ens.act(imgs), (members[0].act(imgs) + members[1].act(imgs)) / 2, atol=1e-6)
+    np.testing.assert_allclose(ens.encode(imgs), members[0].encode(imgs))
+    ens.save(tmp_path / "ens")
+    again = NeuralPolicyEnsemble.load(tmp_path / "ens")
+    np.testing.assert_allclose(again.act(imgs), ens.act(imgs), atol=1e-5)
+    assert NeuralSkill("cnn", again, -1.0, 1.0).act(imgs[0]).shape == (2,)
+    other = NeuralPolicy(NeuralPolicyConfig(**{**base, "image_key": "observation.images.other"}))
+    other.fit([Episode({"observation.images.other": e["observation.images.cam"], "action": e["action"]})
+               for e in train])
+    with pytest.raises(InvalidInputError, match="differently"):
+        NeuralPolicyEnsemble([members[0], other])
+    with pytest.raises(InvalidInputError, match="at least one"):
+        NeuralPolicyEnsemble([])
+
+
+def test_min_log_scale_clamps_the_mdn():
+    rng = np.random.default_rng(0)
+    cfg = NeuralPolicyConfig(image_key="observation.images.cam", epochs=2, feature_dim=16, latent_dim=4,
+                             hidden=(32,), batch_size=60, n_mixtures=2, min_log_scale=-2.0)
+    pol = NeuralPolicy(cfg)
+    rep = pol.fit(_episodes(10, rng))
+    assert np.isfinite(rep.train_loss).all()
+    assert pol.net.mdn.lo == -2.0

@@ -4,8 +4,9 @@ Pipeline (models are cached under ``out_dir/models`` keyed by a hash of the sett
 1. 50 scripted teleoperation-like full-task demonstrations (tray pick-up with its physical grasp offsets,
    straight move, visually corrected insert) + 5 more for the Goal Score Estimator.
 2. VAEs on the head and wrist images and CNN pick/move/insert policies (BC + VAE loss, MDN over Δ joint
-   targets) from the 50 demonstrations, trained in parallel cells; Table 1's deeper heads for the insert
-   (optionally after a DAgger round, off by default). Planning state: [z_head, z_wrist, z_insert].
+   targets; the insert's over the Δ grip site, ``Config.insert_action``) from the 50 demonstrations, trained
+   in parallel cells; Table 1's deeper heads for the insert (optionally after a DAgger round, off by
+   default). Planning state: [z_head, z_wrist, z_insert].
 3. DMPs per sub-task from MP (OMPL RRT-Connect) trajectories.
 4. Per-skill latent dynamics from each skill's own rollouts (retrieval of whole recorded activations).
 5. Per-camera GSEs (MDN) on the planning states of the 5 demonstrations; G is their mean (Eq. 10, Fig 20).
@@ -29,6 +30,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # rendering is headless; must precede
 
 from skillweave.core.episode import STATE, Episode, image_key
 from skillweave.core.results import write_results
+from skillweave.core.validation import InvalidInputError
 from skillweave.sweep import SweepBackend, run_cells
 
 NAME = "gear-assembly"
@@ -36,6 +38,8 @@ METHODS = ("MP", "DMP", "CNN")
 TASKS = ("pick", "move", "insert")
 HEAD, WRIST = image_key("head"), image_key("wrist")
 DELTA = "action.delta"
+CART = "action.cartesian"  # Δ grip site (m) + gripper, derived from the Δ joint-target labels
+INSERT_ACTIONS = ("joint", "cartesian")
 
 
 @dataclass
@@ -59,6 +63,14 @@ class Config:
             labels (one DAgger round); every insert head is then trained on demonstrations + these labels.
         demo_insert_noise: σ (m) of the perturbation executed in the insert demonstrations (labels clean).
         demo_hold_steps: steps the demonstrator holds the seated gear still at the end (GSE labels).
+        cnn_min_log_scale: per CNN, the lower clamp of its MDN's log σ (``NeuralPolicyConfig.min_log_scale``).
+            The insert's Cartesian descent step is near-discrete (0 or 4 mm); at the library's −6 the NLL
+            rewards ever narrower components on it over fitting the visual alignment (CNN insert from 30
+            post-move start states: 14/30 seated at −6, 30/30 at −2; with Δ joints 26/30 at either).
+        insert_action: what the CNN insert heads output: ``"joint"`` (Δ joint targets + gripper, like pick
+            and move) or ``"cartesian"`` (Δ grip site + gripper, mapped to joint targets by IK: the scripted
+            insert's own action). Measured on the same 30 start states over training seeds 0-2: Δ joints
+            26, 21, 27/30 seated; Δ grip site (log σ ≥ −2) 30, 30, 29/30.
     """
 
     trials: int = 10
@@ -70,6 +82,7 @@ class Config:
     image_size: int = 64
     cnn_epochs: dict[str, int] = field(default_factory=lambda: {"pick": 8, "move": 10, "insert": 60})
     cnn_vae_weight: dict[str, float] = field(default_factory=lambda: {"pick": 0.5, "move": 0.5, "insert": 0.1})
+    cnn_min_log_scale: dict[str, float] = field(default_factory=lambda: {"pick": -6.0, "move": -6.0, "insert": -2.0})
     cnn_frame_stride: dict[str, int] = field(default_factory=lambda: {"pick": 2, "move": 1, "insert": 1})
     head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 10, "resnet50": 6})
     resnet_width: int = 16
@@ -87,11 +100,16 @@ class Config:
     dagger_seed0: int = 4000
     demo_insert_noise: float = 0.0015
     demo_hold_steps: int = 40
+    insert_action: str = "cartesian"
     demo_seed0: int = 1000
     gse_seed0: int = 1100
     dyn_seed0: int = 2000
     dmp_seed0: int = 3000
     torch_threads: int = 1
+
+    def __post_init__(self) -> None:
+        if self.insert_action not in INSERT_ACTIONS:
+            raise InvalidInputError(f"insert_action must be one of {INSERT_ACTIONS}, got {self.insert_action!r}")
 
 
 def usable_heads(cfg: Config) -> tuple[str, ...]:
@@ -118,7 +136,11 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
                cfg.demo_insert_noise, cfg.demo_hold_steps)
     vae = _h(demo, cfg.latent_dim, cfg.vae_epochs, cfg.vae_frame_stride)
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
-                       cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width)
+                       cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width,
+                       # settings join the hash only where they differ from the original ones, so caches
+                       # trained before they existed stay valid
+                       *([cfg.insert_action] if t == "insert" and cfg.insert_action != "joint" else []),
+                       *([cfg.cnn_min_log_scale[t]] if cfg.cnn_min_log_scale[t] != -6.0 else []))
            for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
     bc_insert = cnn[("insert", "small")]  # the behaviour-cloned insert whose rollouts the expert relabels
     dagger = _h("dagger-v1", bc_insert, cfg.dagger_rollouts, cfg.dagger_seed0)
@@ -180,6 +202,18 @@ FRAME_KEYS = (HEAD, WRIST, STATE, DELTA)  # per-frame arrays of a recorded demon
 # The CNN skills' action bounds: Δ joint targets (rad per tick) and the gripper command
 CNN_ACTION_LOW = np.r_[np.full(7, -0.1), -1.0]
 CNN_ACTION_HIGH = -CNN_ACTION_LOW
+# The Cartesian insert's bounds: Δ grip site (m per tick; the scripted insert moves ≤ 4 mm + jitter) and gripper
+CART_ACTION_LOW = np.r_[np.full(3, -0.01), -1.0]
+CART_ACTION_HIGH = -CART_ACTION_LOW
+
+
+def _cnn_action(pol: Any) -> tuple[Any, np.ndarray, np.ndarray]:
+    """(to_env, low, high) of a CNN policy, by the action it was trained on (Δ joints or Δ grip site)."""
+    from skillweave.skills.gear import cartesian_to_env, delta_to_env
+
+    if pol.config.action_key == CART:
+        return cartesian_to_env(_kin()[0]), CART_ACTION_LOW, CART_ACTION_HIGH
+    return delta_to_env, CNN_ACTION_LOW, CNN_ACTION_HIGH
 
 
 def _record(frames: list[dict[str, Any]], obs: dict[str, np.ndarray], action: np.ndarray, phase: str) -> None:
@@ -234,7 +268,7 @@ def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
     """One DAgger rollout: MP pick and move, then the CNN insert ``policy`` acts while the expert labels."""
     _setup_threads(cfg.torch_threads)
     from skillweave.compose.composer import run_activation
-    from skillweave.skills.gear import MPSkill, cnn_initiation, delta_to_env, expert_insert_action, seated
+    from skillweave.skills.gear import MPSkill, cnn_initiation, expert_insert_action, seated
     from skillweave.skills.neural import NeuralPolicy
 
     env = _env(cfg)
@@ -254,8 +288,8 @@ def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
                 break
             _record(frames, obs, expert_insert_action(kin, obs, scfg, rng, noise=0.0), "insert")
             a = pol.act(obs[WRIST], np.asarray(obs[STATE], np.float64)[None], rng=rng)
-            a = np.clip(np.asarray(a, np.float64), CNN_ACTION_LOW, CNN_ACTION_HIGH)
-            obs, *_ = env.step(delta_to_env(a, obs))
+            to_env, low, high = _cnn_action(pol)
+            obs, *_ = env.step(to_env(np.clip(np.asarray(a, np.float64), low, high), obs))
     if not frames:  # no usable start (pick/move failed): an empty record keeps the cell's layout
         _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "none")
     return _recording(frames, bool(seated(obs)), seed)
@@ -411,7 +445,6 @@ def _library(models: Path, cfg: Config, insert_head: str = "small", with_dynamic
         MPSkill,
         cnn_initiation,
         cnn_termination,
-        delta_to_env,
     )
     from skillweave.skills.neural import NeuralSkill
 
@@ -427,8 +460,9 @@ def _library(models: Path, cfg: Config, insert_head: str = "small", with_dynamic
         lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
         lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, m["dmp"][t], dynamics=dyn.get(f"DMP_{t}"))
         pol = m["cnn_heads"].get(insert_head, m["cnn"][t]) if t == "insert" else m["cnn"][t]
-        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=CNN_ACTION_LOW, action_high=CNN_ACTION_HIGH,
-                                      to_env=delta_to_env, can_start=cnn_initiation(t, scfg),
+        to_env, low, high = _cnn_action(pol)
+        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=low, action_high=high,
+                                      to_env=to_env, can_start=cnn_initiation(t, scfg),
                                       termination=cnn_termination(t, scfg), max_steps=caps[t],
                                       dynamics=dyn.get(f"CNN_{t}"))
     return {n: SafetyShield(s, shield, lambda o: np.asarray(o[STATE][:7], np.float64)) for n, s in lib.items()}
@@ -575,11 +609,20 @@ def _fit_cell(kind: str, out: str, cfg: Config, models: str, task: str = "", hea
     eps = _episodes(demos[: cfg.n_demos], task, cfg.cnn_frame_stride.get(task, 1))
     if task == "insert" and out != "cnn_insert_bc" and cfg.dagger_rollouts:
         eps += _episodes(_load_rollouts(P["dagger"]), "insert")
+    action_key = DELTA
+    if task == "insert" and cfg.insert_action == "cartesian":
+        from skillweave.skills.gear import cartesian_labels
+
+        kin, _ = _kin()
+        eps = [Episode({**{k: e[k] for k in FRAME_KEYS}, CART: cartesian_labels(kin, e[STATE], e[DELTA])}, e.metadata)
+               for e in eps]
+        action_key = CART
     epochs = cfg.cnn_epochs[task] if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs[task])
     extra = {"encoder_kwargs": {"width": cfg.resnet_width}} if head != "small" else {}
-    pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=DELTA,
+    pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=action_key,
                                           state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
-                                          latent_dim=16, vae_weight=cfg.cnn_vae_weight[task], **extra))
+                                          latent_dim=16, vae_weight=cfg.cnn_vae_weight[task],
+                                          min_log_scale=cfg.cnn_min_log_scale[task], **extra))
     pol.fit(eps)
     pol.save(P[out])
     return out
@@ -612,9 +655,11 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     # The two VAEs and the behaviour-cloned CNNs need only the demonstrations: one batch of parallel cells.
     t0 = time.perf_counter()
     bc_insert = "cnn_insert_bc" if cfg.dagger_rollouts else "cnn_insert_small"
-    jobs = [{"kind": "vae", "out": f"vae_{cam}"} for cam in ("head", "wrist")]
-    jobs += [{"kind": "cnn", "task": t, "head": "small", "out": f"cnn_{t}_small"} for t in ("pick", "move")]
-    jobs += [{"kind": "cnn", "task": "insert", "head": "small", "out": bc_insert}]
+    # the longest cell first (the insert CNN takes ~4x the gradient steps of any other), so the pool does
+    # not start it last and wait on it alone
+    jobs = [{"kind": "cnn", "task": "insert", "head": "small", "out": bc_insert}]
+    jobs += [{"kind": "cnn", "task": t, "head": "small", "out": f"cnn_{t}_small"} for t in ("move", "pick")]
+    jobs += [{"kind": "vae", "out": f"vae_{cam}"} for cam in ("head", "wrist")]
     todo = [{**j, "cfg": cfg, "models": str(models)} for j in jobs if not P[j["out"]].exists()]
     if todo:
         run_cells(_fit_cell, todo, backend, desc="training VAEs and CNN policies")

@@ -9,7 +9,8 @@ images + joints for the CNN skills).
   approach/descend, the gripper scheduled per segment. The pick-up targets the tray's nominal gear
   position (a funnel grasp, see ``envs/gear_assembly.py``); the insert goes open-loop to the nominal pose.
 - DMP: the same sub-tasks as DMPs (``movement_primitives``) imitating the MP joint trajectories.
-- CNN: behaviour-cloned image policies (``skills.neural``) trained on scripted teleoperation-like demos.
+- CNN: behaviour-cloned image policies (``skills.neural``) trained on scripted teleoperation-like demos;
+  their actions are Δ joint targets (``delta_to_env``) or Δ grip site (``cartesian_to_env``, via IK).
 """
 
 from __future__ import annotations
@@ -387,6 +388,38 @@ def delta_to_env(action: np.ndarray, obs: dict[str, np.ndarray]) -> np.ndarray:
     """CNN action (Δ joint targets (7), gripper (1)) → environment action (absolute targets + gripper)."""
     q = np.asarray(obs[STATE][:7], dtype=np.float64)
     return np.concatenate([q + action[:7], [np.clip(action[7], -1, 1)]])
+
+
+def cartesian_labels(kin: GearKinematics, states: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+    """Grip-site displacement (m) of Δ joint-target labels, + gripper: (T, 16), (T, 8) → (T, 4).
+
+    The scripted insert moves the grip site by a Cartesian step and takes the joints from IK; this
+    recovers that step, so a policy can imitate it directly rather than its joint-space image.
+    """
+    states, deltas = np.asarray(states, np.float64), np.asarray(deltas, np.float64)
+    out = np.empty((len(states), 4))
+    for i, (s, d) in enumerate(zip(states, deltas, strict=True)):
+        q = s[:7]
+        out[i, :3] = kin.grip_pos(q + d[:7]) - kin.grip_pos(q)
+        out[i, 3] = d[7]
+    return out
+
+
+def cartesian_to_env(kin: GearKinematics) -> Callable[[np.ndarray, dict[str, np.ndarray]], np.ndarray]:
+    """Map a Cartesian CNN action (Δ grip site (3) m, gripper (1)) → environment action via IK.
+
+    The gripper keeps pointing down (R_DOWN), as in the scripted insert; where IK fails the arm holds.
+    """
+
+    def to_env(action: np.ndarray, obs: dict[str, np.ndarray]) -> np.ndarray:
+        q = np.asarray(obs[STATE][:7], dtype=np.float64)
+        try:
+            q_next = kin.ik(kin.grip_pos(q) + np.asarray(action[:3], np.float64), q)
+        except PlanningFailure:
+            q_next = q
+        return np.concatenate([q_next, [np.clip(action[3], -1, 1)]])
+
+    return to_env
 
 
 def expert_insert_action(kin: GearKinematics, obs: dict[str, np.ndarray], cfg: GearSkillConfig,

@@ -51,6 +51,8 @@ class NeuralPolicyConfig:
         vae_weight / beta: weight of the VAE loss and of its KL term.
         recon_sigma: pixel σ of the Gaussian reconstruction likelihood.
         action_mode: ``"mode"`` (mean of the most likely component), ``"mean"`` or ``"sample"``.
+        min_log_scale: lower clamp of the MDN's log σ (normalised action units); raising it keeps a
+            near-discrete action dimension from dominating the NLL with ever narrower components.
     """
 
     image_key: str = "observation.images.head"
@@ -66,6 +68,7 @@ class NeuralPolicyConfig:
     beta: float = 0.1
     recon_sigma: float = 0.1
     action_mode: str = "mode"
+    min_log_scale: float = -6.0
     epochs: int = 100
     batch_size: int = 120
     lr: float = 1e-3
@@ -96,7 +99,7 @@ class _PolicyNet(nn.Module):
             layers += [nn.Linear(d, h), nn.LeakyReLU(0.2)]
             d = h
         self.trunk = nn.Sequential(*layers)
-        self.mdn = MDNHead(d, action_dim, cfg.n_mixtures)
+        self.mdn = MDNHead(d, action_dim, cfg.n_mixtures, min_log_scale=cfg.min_log_scale)
 
     def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = torch.nn.functional.leaky_relu(self.encoder(x), 0.2)
@@ -240,6 +243,63 @@ class NeuralPolicy:
         load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}")
         pol.net.eval()
         return pol
+
+
+class NeuralPolicyEnsemble(NeuralPolicy):
+    """K behaviour-cloned policies trained alike but from different seeds; acts on their mean action.
+
+    BC policies trained alike from different seeds can differ much in closed loop (the gear insert with
+    Δ joint actions: 26, 21, 27 of 30 start states seated for seeds 0-2, their 3-member ensemble 28);
+    averaging the members' actions (a deep ensemble, Lakshminarayanan et al. 2017) cancels part of that
+    variance. :meth:`encode` is the first member's.
+
+    Args:
+        members: policies reading the same image / state / action keys (all trained, or all to be fitted
+            by :meth:`fit`).
+    """
+
+    def __init__(self, members: Sequence[NeuralPolicy]) -> None:
+        members = list(members)
+        if not members:
+            raise InvalidInputError("an ensemble needs at least one member")
+        keys = {(m.config.image_key, m.config.state_key, m.config.action_key,
+                 None if m.net is None else m.action_dim) for m in members}
+        if len(keys) > 1:
+            raise InvalidInputError(f"ensemble members read or act differently: {sorted(keys, key=str)}")
+        super().__init__(members[0].config)
+        self.members = members
+        self.norms, self.net = members[0].norms, members[0].net
+
+    def fit(self, episodes: Sequence[Episode], progress: bool = False) -> TrainReport:
+        """Fit every member (each with its own config and seed); the first member's report."""
+        reports = [m.fit(episodes, progress) for m in self.members]
+        self.norms, self.net = self.members[0].norms, self.members[0].net
+        return reports[0]
+
+    def act(
+        self, image: np.ndarray, state: np.ndarray | None = None, rng: np.random.Generator | None = None
+    ) -> np.ndarray:
+        """Mean of the members' actions; shapes as :meth:`NeuralPolicy.act`."""
+        return np.mean([m.act(image, state, rng) for m in self.members], 0)
+
+    def encode(self, images: np.ndarray) -> np.ndarray:
+        return self.members[0].encode(images)
+
+    def save(self, directory: str | Path) -> Path:
+        """Each member to ``directory/member<i>``."""
+        d = Path(directory)
+        for i, m in enumerate(self.members):
+            m.save(d / f"member{i}")
+        return d
+
+    @classmethod
+    def load(cls, directory: str | Path) -> NeuralPolicyEnsemble:
+        """Load an ensemble written by :meth:`save`."""
+        d = Path(directory)
+        paths = sorted(d.glob("member*"), key=lambda p: int(p.name[len("member"):]))
+        if not paths:
+            raise InvalidInputError(f"{d} holds no ensemble members (member0, member1, ...)")
+        return cls([NeuralPolicy.load(p) for p in paths])
 
 
 class NeuralSkill(Skill):
