@@ -1,5 +1,7 @@
 import json
 
+import numpy as np
+
 from skillweave.experiments import specifications as E
 from skillweave.sweep import SweepBackend
 
@@ -21,6 +23,7 @@ def test_tiny_reproduction_writes_every_key(tmp_path):
         for o in ("bowl", "plate", "cutlery", "glass"):
             assert isinstance(doc["causal"]["links"][t][o], bool)
             assert 0 < doc["causal"]["p_values"][t][o] <= 1
+    assert doc["durations"]["causal_fits"] > 0  # Table 4 asks the mean of cfg.causal_fits fits
     for p in ("user1", "user2", "user3"):
         for th in ("T_min", "R_1", "R_2"):
             r = doc["rules"][p][th]
@@ -38,3 +41,15 @@ def test_quick_keeps_target_counts_and_counts_are_independent():
     both = E.accuracy_cell(1000, "classifier", cfg)["accuracy"]
     cfg.per_scene = (2,)
     assert E.accuracy_cell(1000, "classifier", cfg)["accuracy"] == [both[1]]
+
+
+def test_mean_surrogate_averages_its_models():
+    class Const:
+        def __init__(self, v):
+            self.v = v
+
+        def predict_proba(self, images, z, user_type, scene=None):
+            return np.full(len(z), self.v)
+
+    sur = E._MeanSurrogate([Const(0.2), Const(0.6)])
+    np.testing.assert_allclose(sur.predict_proba(None, np.zeros((3, 2)), "normal", scene=np.zeros(3, int)), 0.4)

@@ -6,7 +6,14 @@ import torch
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.specify.bezier import bezier_path
-from skillweave.specify.model import SpecificationConfig, SpecificationData, SpecificationModel, colour_jitter
+from skillweave.specify.model import (
+    SpecificationConfig,
+    SpecificationData,
+    SpecificationModel,
+    colour_jitter,
+    item_colour_jitter,
+    item_labels,
+)
 
 torch.set_num_threads(1)
 START, GOAL = np.array([0.08, 0.08]), np.array([0.92, 0.92])
@@ -194,3 +201,44 @@ def test_known_median_and_colour_jitter():
     con = colour_jitter(x, torch.Generator().manual_seed(0), False, 0.5)
     assert ((con >= 0) & (con <= 1)).all()
     torch.testing.assert_close(con.flatten(2).median(-1).values, med)
+
+
+def test_item_colour_jitter_recolours_each_item_and_keeps_the_table():
+    from skillweave.specify.scenes import Scene as TableScene
+    from skillweave.specify.scenes import Symbol, render
+
+    scene = TableScene([Symbol("plate", 0.3, 0.6, 0.085), Symbol("glass", 0.7, 0.4, 0.042),
+                        Symbol("cutlery", 0.5, 0.2, 0.09, 0.3)], texture_seed=3)
+    x = torch.as_tensor(render(scene), dtype=torch.float32).permute(2, 0, 1)[None] / 255
+    med = x.flatten(2).median(-1).values
+    labels = item_labels(x, med)
+    assert int(labels.max()) == 3  # one blob per item, none from the table's grain
+    out = item_colour_jitter(x, labels, 0.5, torch.Generator().manual_seed(0), contrast=3.0)
+    table = labels[0] == 0
+    torch.testing.assert_close(out[0][:, table], x[0][:, table])
+    gains = []
+    for k in (1, 2, 3):
+        m = labels[0] == k
+        assert not torch.allclose(out[0][:, m], x[0][:, m])
+        gains.append(out[0][:, m].mean(1) / x[0][:, m].mean(1))
+    assert not torch.allclose(gains[0], gains[1], atol=0.05)  # each item has its own colour change
+    assert ((out >= 0) & (out <= 1)).all()
+
+
+def test_mirror_predict_is_the_mean_over_the_table_mirrors():
+    rng = np.random.default_rng(3)
+    images, scene, trajs, valid = _toy(rng, n_scenes=3, per_scene=6)
+    cfg = SpecificationConfig(user_types=("left",), steps=5, seed=0)
+    data = SpecificationData.from_trajectories(images, scene, trajs, valid, ["left"] * len(valid), cfg)
+    model = SpecificationModel(cfg).fit(data)
+    z = rng.uniform(0, 1, size=(7, 2))
+    views = [(images[0], z), (images[0].transpose(1, 0, 2)[::-1, ::-1], z[:, ::-1]),
+             (images[0].transpose(1, 0, 2), 1 - z[:, ::-1]), (images[0][::-1, ::-1], 1 - z)]
+    expect = np.mean([model.predict_proba(np.ascontiguousarray(i), np.ascontiguousarray(zz), "left")
+                      for i, zz in views], axis=0)
+    model.cfg.mirror_predict = True
+    np.testing.assert_allclose(model.predict_proba(images[0], z, "left"), expect, rtol=1e-5, atol=1e-6)
+    other = SpecificationModel(SpecificationConfig(user_types=("left",), start=(0.1, 0.5), goal=(0.9, 0.5),
+                                                   augment=False, mirror_predict=True))
+    with pytest.raises(InvalidInputError, match="mirror_predict=True needs start and goal"):
+        other.predict_proba(images[0], z, "left")

@@ -46,6 +46,7 @@ class Config:
     edit_starts: int = 2  # invalid initial trajectories per test scene and type
     causal_z_per_scene: int = 32
     causal_permutations: int = 5000
+    causal_fits: int = 3  # Table 4's surrogate: mean prediction of this many fits of the main model (seeds differ)
     interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     interp_scenes: int = 10
     rules_examples: tuple[int, ...] = (2, 5, 10, 20, 40)
@@ -76,8 +77,10 @@ def _model_config(seed: int, variant: str, cfg: Config):
     from skillweave.specify.model import SpecificationConfig
 
     # z_I dropout 0.9: with 20 scenes per type (one demonstration each at k = 1) C otherwise learns
-    # scene → label from z_I; measured in docs/specify.md (library default stays 0)
-    return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed, z_dropout=0.9)
+    # scene → label from z_I; per-item colour jitter: the novel items' colours must not decide their type;
+    # mirror-averaged predictions. Each measured in docs/specify.md (library defaults stay off)
+    return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed, z_dropout=0.9,
+                               item_colour_jitter=0.5, mirror_predict=True)
 
 
 def _accuracy(predict, test) -> float:
@@ -426,6 +429,16 @@ def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
                 "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts} for v, a in acc.items()}
 
 
+class _MeanSurrogate:
+    """predict_proba = the mean of several specification models' predictions."""
+
+    def __init__(self, models: list) -> None:
+        self.models = models
+
+    def predict_proba(self, images, z, user_type, scene=None) -> np.ndarray:
+        return np.mean([m.predict_proba(images, z, user_type, scene=scene) for m in self.models], axis=0)
+
+
 def main_cell(config: Config, out_dir: str) -> dict:
     """The main full model (data seed ``config.seed``, all demonstrations) and the sections that use it."""
     import matplotlib
@@ -444,10 +457,19 @@ def main_cell(config: Config, out_dir: str) -> dict:
     model.save(out / "model_full")
     durations["main_model"] = time.perf_counter() - t0
     for name, fn in (("latent", _latent_section), ("interpolation", _interpolation_section),
-                     ("editing", _editing_section), ("causal", _causal_section)):
+                     ("editing", _editing_section)):
         t0 = time.perf_counter()
         results[name] = fn(model, test, config, out, rng)
         durations[name] = time.perf_counter() - t0
+    # the causal queries ask what the data imply, so they run on the mean of several fits: one fit's
+    # idiosyncratic reaction to an item is not a property of the specification
+    t0 = time.perf_counter()
+    fits = [model] + [SpecificationModel(_model_config(config.seed + 100 * k, "full", config)).fit(train.all())
+                      for k in range(1, config.causal_fits)]
+    durations["causal_fits"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    results["causal"] = _causal_section(_MeanSurrogate(fits), test, config, out, rng)
+    durations["causal"] = time.perf_counter() - t0
     return {"results": results, "durations": durations}
 
 

@@ -64,6 +64,9 @@ class SpecificationConfig:
     colour_augment: bool = True  # random RGB channel permutation per scene and step (item colour ≠ identity)
     hue_rotate: bool = False  # also rotate each scene's colours by a uniform random angle about the grey axis
     contrast_jitter: float = 0.0  # scale each scene's deviation from its median colour by U(1 − this, 1 + this)
+    mirror_predict: bool = False  # predict_proba averages over the mirrors `augment` uses (needs the same start/goal)
+    item_colour_jitter: float = 0.0  # > 0: each item (blob off the median colour) × its own RGB gains U(1 ± this)
+    item_contrast: float = 1.0  # > 1: each item's deviation from its mean colour × log-U(1 / this, this)
     endpoint_tol: float = 0.02
     seed: int = 0
     extra: dict = field(default_factory=dict)
@@ -221,6 +224,45 @@ def colour_jitter(x: torch.Tensor, gen: torch.Generator, hue: bool, contrast: fl
     return x.clamp(0, 1)
 
 
+def item_labels(images: torch.Tensor, medians: torch.Tensor, threshold: float = 0.08) -> torch.Tensor:
+    """Connected blobs that differ from the image's median colour by > ``threshold`` (any channel).
+
+    images (B, 3, H, W) in [0, 1], medians (B, 3) → int64 labels (B, H, W), 0 = background, 1… = blobs.
+    """
+    from scipy import ndimage
+
+    off = ((images - medians[..., None, None]).abs().amax(1) > threshold).numpy()
+    return torch.as_tensor(np.stack([ndimage.label(m)[0] for m in off]), dtype=torch.long)
+
+
+def item_colour_jitter(x: torch.Tensor, labels: torch.Tensor, amount: float, gen: torch.Generator,
+                       contrast: float = 1.0) -> torch.Tensor:
+    """Recolour every labelled blob of x (B, 3, H, W): its own RGB gains U(1 − amount, 1 + amount) and, if
+    ``contrast`` > 1, its pixels' deviation from the blob's mean colour scaled by a log-uniform factor in
+    [1 / contrast, contrast].
+
+    Why: the novel test items have new colours and a new rim / body contrast; a per-scene channel permutation
+    keeps the training set's colour ↔ type pairing inside each scene; with per-item colours the type must come
+    from shape and size.
+    """
+    b, n = len(x), int(labels.max()) + 1
+    gains = 1 + (torch.rand(b, n, 3, generator=gen) * 2 - 1) * amount
+    gains[:, 0] = 1.0  # the table keeps its colour (and so its median)
+    rows = torch.arange(b)[:, None, None]
+    out = x * gains[rows, labels].permute(0, 3, 1, 2)
+    if contrast > 1:
+        flat = (labels + rows * n).flatten()  # blob id per pixel, (B·H·W,)
+        count = torch.bincount(flat, minlength=b * n).clamp(min=1)
+        pix = out.permute(0, 2, 3, 1).reshape(-1, 3)
+        mean = torch.stack([torch.bincount(flat, pix[:, c], b * n) for c in range(3)], -1) / count[:, None]
+        scale = torch.exp((torch.rand(b * n, generator=gen) * 2 - 1) * float(np.log(contrast)))
+        scale.view(b, n)[:, 0] = 1.0
+        m = mean[flat]
+        pix = m + (pix - m) * scale[flat, None]
+        out = pix.reshape(b, *labels.shape[1:], 3).permute(0, 3, 1, 2)
+    return out.clamp(0, 1)
+
+
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8/float images, shape (n, size, size, 3) → float tensor (n, 3, size, size) in [0, 1]."""
     arr = np.asarray(images)
@@ -342,6 +384,7 @@ class SpecificationModel:
         sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, n_steps, eta_min=cfg.lr * 0.05)
         n_img = len(imgs)
         medians = imgs.flatten(2).median(-1).values  # once: the encoder's centring colours (half the cost per step)
+        items = item_labels(imgs, medians) if cfg.item_colour_jitter > 0 else None
         # per-scene index lists so a scene mini-batch selects its trajectories
         order = torch.argsort(scene)
         counts = torch.bincount(scene, minlength=n_img)
@@ -354,6 +397,8 @@ class SpecificationModel:
             local[batch] = torch.arange(len(batch))
             rows = torch.cat([order[offsets[b]: offsets[b] + counts[b]] for b in batch.tolist()])
             x, med = imgs[batch], medians[batch]
+            if items is not None:
+                x = item_colour_jitter(x, items[batch], cfg.item_colour_jitter, gen, cfg.item_contrast)
             if cfg.colour_augment:  # a channel permutation permutes the per-channel medians
                 perm = torch.argsort(torch.rand(len(batch), 3, generator=gen), dim=1)
                 x = x[torch.arange(len(batch))[:, None], perm]
@@ -394,15 +439,18 @@ class SpecificationModel:
         self.net.eval()
         return self
 
-    def _augment(self, imgs: torch.Tensor, z: torch.Tensor, scene: torch.Tensor, s: torch.Tensor,
-                 v: torch.Tensor) -> tuple[torch.Tensor, ...]:
-        """Add the mirror images of every scene that keep {start, goal}: across y = x and y = 1 − x."""
+    def _check_mirrors(self, option: str) -> None:
         st, gl = np.array(self.cfg.start), np.array(self.cfg.goal)
         if not (np.allclose(st[0], st[1]) and np.allclose(gl[0], gl[1]) and np.allclose(st + gl, 1.0)):
             raise InvalidInputError(
-                "augment=True needs start and goal on opposite corners of the unit table "
-                f"(start=(a, a), goal=(1-a, 1-a)); got start={st.tolist()}, goal={gl.tolist()}. Set augment=False"
+                f"{option}=True needs start and goal on opposite corners of the unit table "
+                f"(start=(a, a), goal=(1-a, 1-a)); got start={st.tolist()}, goal={gl.tolist()}. Set {option}=False"
             )
+
+    def _augment(self, imgs: torch.Tensor, z: torch.Tensor, scene: torch.Tensor, s: torch.Tensor,
+                 v: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Add the mirror images of every scene that keep {start, goal}: across y = x and y = 1 − x."""
+        self._check_mirrors("augment")
         n = len(imgs)
         diag = imgs.transpose(2, 3).flip(2, 3)  # (x, y) → (y, x)
         anti = imgs.transpose(2, 3)  # (x, y) → (1 − y, 1 − x)
@@ -432,14 +480,25 @@ class SpecificationModel:
         Returns:
             array, shape (n,).
         """
-        zi, _, maps = self.net.encode_maps(images_to_tensor(images, self.cfg.image_size))
+        x = images_to_tensor(images, self.cfg.image_size)
         z = check_finite(np.atleast_2d(z), "control points z")
         if scene is None:
-            scene = np.zeros(len(z), int) if len(zi) == 1 else np.arange(len(z))
+            scene = np.zeros(len(z), int) if len(x) == 1 else np.arange(len(z))
         scene = np.asarray(scene, int)
-        if len(scene) != len(z) or scene.max() >= len(zi):
+        if len(scene) != len(z) or scene.max() >= len(x):
             raise InvalidInputError("scene must give one valid image index per control point")
         s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z), -1)
+        if not self.cfg.mirror_predict:
+            return self._proba(x, z, s, scene)
+        self._check_mirrors("mirror_predict")
+        # the mean over the table's start/goal-preserving mirrors, the symmetries `augment` trains on
+        views = [(x, z), (x.transpose(2, 3).flip(2, 3), z[:, ::-1]), (x.transpose(2, 3), 1 - z[:, ::-1]),
+                 (x.flip(2, 3), 1 - z)]
+        return np.mean([self._proba(xv, np.ascontiguousarray(zv), s, scene) for xv, zv in views], axis=0)
+
+    def _proba(self, x: torch.Tensor, z: np.ndarray, s: torch.Tensor, scene: np.ndarray) -> np.ndarray:
+        """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,)."""
+        zi, _, maps = self.net.encode_maps(x)
         zn, out = self._norm_z(z), []
         for i in range(0, len(z), 256):  # chunks bound the per-row copies of the maps
             r = slice(i, i + 256)
