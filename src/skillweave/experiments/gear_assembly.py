@@ -222,16 +222,20 @@ def _record(frames: list[dict[str, Any]], obs: dict[str, np.ndarray], action: np
                    DELTA: np.concatenate([action[:7] - q, action[7:]]).astype(np.float32), "phase": phase})
 
 
+def _episode_start(seed: int, cfg: Config) -> tuple[Any, Any, Any, np.random.Generator, dict[str, np.ndarray]]:
+    """A recording cell's set-up: threads, the cached env and kinematics, rng and first observation of ``seed``."""
+    _setup_threads(cfg.torch_threads)
+    env = _env(cfg)
+    kin, scfg = _kin()
+    return env, kin, scfg, np.random.default_rng(seed), env.reset(seed=seed)[0]
+
+
 def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
     """One scripted teleoperation-like full-task demonstration with images."""
-    _setup_threads(cfg.torch_threads)
     from skillweave.skills.gear import expert_insert_action, plan_subtask, seated, segments_to_actions
     from skillweave.skills.motion_planning import PlanningFailure
 
-    env = _env(cfg)
-    kin, scfg = _kin()
-    rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+    env, kin, scfg, rng, obs = _episode_start(seed, cfg)
     frames: list[dict[str, Any]] = []
     ok = True
     try:
@@ -266,15 +270,11 @@ def _demo_cell(seed: int, cfg: Config) -> dict[str, Any]:
 
 def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
     """One DAgger rollout: MP pick and move, then the CNN insert ``policy`` acts while the expert labels."""
-    _setup_threads(cfg.torch_threads)
     from skillweave.compose.composer import run_activation
     from skillweave.skills.gear import MPSkill, cnn_initiation, expert_insert_action, seated
     from skillweave.skills.neural import NeuralPolicy
 
-    env = _env(cfg)
-    kin, scfg = _kin()
-    rng = np.random.default_rng(seed)
-    obs, _ = env.reset(seed=seed)
+    env, kin, scfg, rng, obs = _episode_start(seed, cfg)
     frames: list[dict[str, Any]] = []
     for task in ("pick", "move"):
         sk = MPSkill(f"MP_{task}", task, kin, scfg)
@@ -283,12 +283,12 @@ def _dagger_cell(seed: int, policy: str, cfg: Config) -> dict[str, Any]:
         obs, *_ = run_activation(sk, env, obs, rng, 300)
     if cnn_initiation("insert", scfg)(obs):
         pol = NeuralPolicy.load(policy)
+        to_env, low, high = _cnn_action(pol)
         for _ in range(50):  # the CNN insert's step cap
             if seated(obs):
                 break
             _record(frames, obs, expert_insert_action(kin, obs, scfg, rng, noise=0.0), "insert")
             a = pol.act(obs[WRIST], np.asarray(obs[STATE], np.float64)[None], rng=rng)
-            to_env, low, high = _cnn_action(pol)
             obs, *_ = env.step(to_env(np.clip(np.asarray(a, np.float64), low, high), obs))
     if not frames:  # no usable start (pick/move failed): an empty record keeps the cell's layout
         _record(frames, obs, np.concatenate([obs[STATE][:7], [1.0]]), "none")

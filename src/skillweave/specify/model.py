@@ -19,6 +19,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -263,6 +264,16 @@ def item_colour_jitter(x: torch.Tensor, labels: torch.Tensor, amount: float, gen
     return out.clamp(0, 1)
 
 
+def mirror_views(images: torch.Tensor, z: torch.Tensor | np.ndarray) -> list[tuple[torch.Tensor, Any]]:
+    """The scene and its mirrors that keep {start, goal} on opposite corners: identity, across y = x,
+    across y = 1 − x and the half turn. images (B, 3, H, W), control points z (n, 2) (tensor or array)."""
+    swap = z[..., [1, 0]]  # (x, y) → (y, x)
+    return [(images, z),
+            (images.transpose(2, 3).flip(2, 3), swap),  # (x, y) → (y, x)
+            (images.transpose(2, 3), 1 - swap),  # (x, y) → (1 − y, 1 − x)
+            (images.flip(2, 3), 1 - z)]  # (x, y) → (1 − x, 1 − y)
+
+
 def images_to_tensor(images: np.ndarray, size: int) -> torch.Tensor:
     """uint8/float images, shape (n, size, size, 3) → float tensor (n, 3, size, size) in [0, 1]."""
     arr = np.asarray(images)
@@ -452,13 +463,9 @@ class SpecificationModel:
         """Add the mirror images of every scene that keep {start, goal}: across y = x and y = 1 − x."""
         self._check_mirrors("augment")
         n = len(imgs)
-        diag = imgs.transpose(2, 3).flip(2, 3)  # (x, y) → (y, x)
-        anti = imgs.transpose(2, 3)  # (x, y) → (1 − y, 1 − x)
-        rot = imgs.flip(2, 3)  # (x, y) → (1 − x, 1 − y)
-        zs = [z, z.flip(-1), 1 - z.flip(-1), 1 - z]
-        all_imgs = torch.cat([imgs, diag, anti, rot])
-        return (all_imgs, torch.cat(zs), torch.cat([scene + i * n for i in range(4)]),
-                s.repeat(4, 1), v.repeat(4))
+        views = mirror_views(imgs, z)
+        return (torch.cat([x for x, _ in views]), torch.cat([zv for _, zv in views]),
+                torch.cat([scene + i * n for i in range(4)]), s.repeat(4, 1), v.repeat(4))
 
     # --- inference ------------------------------------------------------------------------------------
     @torch.no_grad()
@@ -492,9 +499,7 @@ class SpecificationModel:
             return self._proba(x, z, s, scene)
         self._check_mirrors("mirror_predict")
         # the mean over the table's start/goal-preserving mirrors, the symmetries `augment` trains on
-        views = [(x, z), (x.transpose(2, 3).flip(2, 3), z[:, ::-1]), (x.transpose(2, 3), 1 - z[:, ::-1]),
-                 (x.flip(2, 3), 1 - z)]
-        return np.mean([self._proba(xv, np.ascontiguousarray(zv), s, scene) for xv, zv in views], axis=0)
+        return np.mean([self._proba(xv, zv, s, scene) for xv, zv in mirror_views(x, z)], axis=0)
 
     def _proba(self, x: torch.Tensor, z: np.ndarray, s: torch.Tensor, scene: np.ndarray) -> np.ndarray:
         """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,)."""
