@@ -169,7 +169,8 @@ def test_z_dropout_one_hides_z_image_and_old_checkpoints_load(tmp_path):
     model = SpecificationModel(cfg)
     zi = torch.randn(5, 15)
     zt, s = torch.zeros(5, 2), torch.ones(5, 1)
-    maps = [torch.rand(5, 16, 50, 50), torch.rand(5, 8, 25, 25), torch.rand(5, 4, 13, 13)]
+    maps = model.net.rows_of([torch.rand(5, 16, 50, 50), torch.rand(5, 8, 25, 25), torch.rand(5, 4, 13, 13)],
+                             torch.arange(5))
     torch.testing.assert_close(model.net.logit(zi, zt, s, maps), model.net.logit(zi * 0 + 3, zt, s, maps))
     # a checkpoint written before conv-3 pooling became the default (no path_layers / z_dropout keys)
     old = SpecificationModel(SpecificationConfig(user_types=("left",), steps=3, path_layers=(2,)))
@@ -242,3 +243,37 @@ def test_mirror_predict_is_the_mean_over_the_table_mirrors():
                                                    augment=False, mirror_predict=True))
     with pytest.raises(InvalidInputError, match="mirror_predict=True needs start and goal"):
         other.predict_proba(images[0], z, "left")
+
+
+def test_per_type_heads_and_path_offsets(tmp_path):
+    rng = np.random.default_rng(8)
+    images, scene, trajs, valid = _toy(rng, n_scenes=4, per_scene=10)
+    cfg = SpecificationConfig(user_types=("left", "any"), steps=60, seed=0, classifier_heads="per_type",
+                              path_offsets=(0.0, 0.04))
+    types = ["left"] * 20 + ["any"] * 20
+    data = SpecificationData.from_trajectories(images, scene, trajs, valid, types, cfg)
+    model = SpecificationModel(cfg).fit(data)
+    net = model.net
+    assert isinstance(net.classifier, torch.nn.ModuleList) and len(net.classifier) == 2
+    x = torch.as_tensor(images[:1], dtype=torch.float32).permute(0, 3, 1, 2) / 255
+    zi, _, maps = net.encode_maps(x)
+    zt = torch.as_tensor(rng.uniform(-0.3, 0.3, size=(6, 2)), dtype=torch.float32)
+    rows = net.rows_of(maps, torch.zeros(6, dtype=torch.long))
+    feats = net.path_pool(rows, zt)
+    c = sum((16, 8, 4)[layer - 1] for layer in cfg.path_layers)
+    assert feats.shape == (6, 2 * 3 * c)  # (max, mean) × (path, offset 0, offset 0.04) × channels
+    # offset 0: both parallel curves are the path itself, so their statistics equal the path's
+    first = feats[:, : 2 * 8]
+    torch.testing.assert_close(feats[:, 2 * 8: 4 * 8], first)
+    one_hot = {t: net.logit(zi.expand(6, -1), zt, torch.eye(2)[[j] * 6], rows) for j, t in enumerate(("left", "any"))}
+    blend = net.logit(zi.expand(6, -1), zt, torch.tensor([[0.25, 0.75]]).expand(6, -1), rows)
+    torch.testing.assert_close(blend, 0.25 * one_hot["left"] + 0.75 * one_hot["any"])
+    model.save(tmp_path / "m")
+    again = SpecificationModel.load(tmp_path / "m")
+    z = rng.uniform(0.1, 0.9, size=(9, 2))
+    np.testing.assert_allclose(again.predict_proba(images[1], z, "left"), model.predict_proba(images[1], z, "left"),
+                               atol=1e-6)
+    with pytest.raises(InvalidInputError, match="classifier_heads"):
+        SpecificationModel(SpecificationConfig(classifier_heads="one_per_user"))
+    with pytest.raises(InvalidInputError, match="path_offsets"):
+        SpecificationConfig(path_offsets=(-0.04,))

@@ -78,9 +78,12 @@ def _model_config(seed: int, variant: str, cfg: Config):
 
     # z_I dropout 0.9: with 20 scenes per type (one demonstration each at k = 1) C otherwise learns
     # scene → label from z_I; per-item colour jitter: the novel items' colours must not decide their type;
-    # mirror-averaged predictions. Each measured in docs/specify.md (library defaults stay off)
+    # mirror-averaged predictions; one classifier head per user type, maps pooled also along the curves
+    # 0.04 to either side of the path (what lies just beside it), and β = 0.01 (the AE and classifier
+    # variants set their own α, β). Each measured in docs/specify.md (library defaults stay as they were)
     return SpecificationConfig(variant=variant, steps=cfg.model_steps, seed=seed, z_dropout=0.9,
-                               item_colour_jitter=0.5, mirror_predict=True)
+                               item_colour_jitter=0.5, mirror_predict=True, classifier_heads="per_type",
+                               path_offsets=(0.04,), beta=1e-2)
 
 
 def _accuracy(predict, test) -> float:
@@ -502,7 +505,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     data_seeds = [1000 + s for s in range(config.seeds)]
     cells = [{"kind": "main", "config": config, "out_dir": str(out_dir)},
              {"kind": "rules", "config": config, "out_dir": str(out_dir)}]
-    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for s in data_seeds for v in config.variants]
+    # the seconds-long IRL cells last, so they fill the pool's tail instead of a network fit
+    order = sorted(config.variants, key=lambda v: v == "irl")
+    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for v in order for s in data_seeds]
     main, rules, *cell_out = run_cells(_cell, cells, backend, desc="specifications")
     durations["all_cells_wall"] = time.perf_counter() - t0
     acc: dict = {}

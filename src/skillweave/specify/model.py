@@ -19,7 +19,7 @@ import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import torch
@@ -44,9 +44,11 @@ class SpecificationConfig:
     latent_dim: int = 15
     channels: tuple[int, int, int] = (16, 8, 4)
     hidden: int = 128
+    classifier_heads: str = "shared"  # "shared": one MLP C(z_I, z_θ, s); "per_type": one MLP C_s per user type
     encoder_head: str = "flatten"  # "flatten" (Fig 24) or "keypoints": soft-argmax of the 4 maps → linear
     keypoint_log_temp: float = 1.5  # initial log inverse temperature of the soft-argmax
     path_points: int = 48  # > 0: C also sees encoder maps pooled along Bz⁻¹(z_θ) at this many points
+    path_offsets: tuple[float, ...] = ()  # also pool along the two parallel curves at each ± offset (table units)
     path_blur: int = 0  # > 0: box-blur the pooled maps (kernel 2·this + 1) so edits get gradients inside items
     path_layers: tuple[int, ...] = (2, 3)  # pooled conv ReLU maps (1: 16 ch at 50², 2: 8 at 25², 3: 4 at 13²)
     z_dropout: float = 0.0  # dropout on z_I at C's input in training (against memorising scenes); 1: C never sees z_I
@@ -83,6 +85,16 @@ class SpecificationConfig:
         self.start, self.goal = tuple(map(float, self.start)), tuple(map(float, self.goal))
         self.channels = tuple(self.channels)
         self.path_layers = tuple(self.path_layers)
+        self.path_offsets = tuple(float(o) for o in self.path_offsets)
+        if not all(np.isfinite(o) and o >= 0 for o in self.path_offsets):
+            raise InvalidInputError(f"path_offsets must be distances >= 0 (table units), got {self.path_offsets}")
+
+
+class RowMaps(NamedTuple):
+    """Encoder maps of a batch of images (list over conv layers, None where unused) and the image of each row."""
+
+    maps: list[torch.Tensor | None]
+    index: torch.Tensor
 
 
 class SpecificationNet(nn.Module):
@@ -121,13 +133,22 @@ class SpecificationNet(nn.Module):
         if not cfg.path_layers or not set(cfg.path_layers) <= {1, 2, 3}:
             raise InvalidInputError(f"path_layers must be a non-empty subset of (1, 2, 3), got {cfg.path_layers}")
         self.path_layers = tuple(cfg.path_layers)
-        n_path = 2 * sum((c1, c2, c3)[layer - 1] for layer in self.path_layers)
-        n_in = cfg.latent_dim + 2 + len(cfg.user_types) + (n_path if self.path_points else 0)
-        self.classifier = nn.Sequential(
-            nn.Linear(n_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
-            nn.Linear(cfg.hidden, 1),
-        )
+        self.path_offsets = tuple(cfg.path_offsets)
+        n_path = 2 * (1 + len(self.path_offsets)) * sum((c1, c2, c3)[layer - 1] for layer in self.path_layers)
+        if cfg.classifier_heads not in ("shared", "per_type"):
+            raise InvalidInputError(f"classifier_heads must be 'shared' or 'per_type', got {cfg.classifier_heads!r}")
+        self.per_type = cfg.classifier_heads == "per_type"
+        n_in = cfg.latent_dim + 2 + (0 if self.per_type else len(cfg.user_types)) + (n_path if self.path_points else 0)
+
+        def mlp() -> nn.Sequential:
+            return nn.Sequential(nn.Linear(n_in, cfg.hidden), nn.ReLU(), nn.Linear(cfg.hidden, cfg.hidden), nn.ReLU(),
+                                 nn.Linear(cfg.hidden, 1))
+
+        # per_type: C_s of type s alone; a blend of types blends their logits
+        self.classifier = nn.ModuleList([mlp() for _ in cfg.user_types]) if self.per_type else mlp()
         self.c3 = c3
+        # NHWC: the oneDNN kernels for these few-channel convs run ~1.5× faster in that layout on CPU
+        self.to(memory_format=torch.channels_last)
 
     def encode(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """images (B, 3, H, W) in [0, 1] → (mu, logvar), each (B, latent_dim)."""
@@ -149,7 +170,7 @@ class SpecificationNet(nn.Module):
             ys = torch.linspace(1, -1, h)[:, None].expand(h, w)
             xs = torch.linspace(-1, 1, w)[None, :].expand(h, w)
             centred = torch.cat([centred, torch.stack([xs, ys]).expand(b, 2, h, w)], dim=1)
-        first = self.conv[:2](centred)
+        first = self.conv[:2](centred.contiguous(memory_format=torch.channels_last))
         mid = self.conv[2:4](first)
         maps = self.conv[4](mid)
         if self.head == "flatten":
@@ -164,47 +185,67 @@ class SpecificationNet(nn.Module):
         mu, logvar = self.fc(feat).chunk(2, dim=-1)
         return mu, logvar.clamp(-8, 4), [first, mid, nn.functional.relu(maps)]
 
-    def path_pool(self, maps: list[torch.Tensor | None], z_theta: torch.Tensor) -> torch.Tensor:
-        """Max and mean of the ``path_layers`` maps (each (N, C_l, h_l, w_l), rows of each z) along the
-        Bézier paths of z_theta (N, 2) → (N, 2 Σ C_l)."""
+    def path_pool(self, maps: RowMaps, z_theta: torch.Tensor) -> torch.Tensor:
+        """Max and mean of the ``path_layers`` maps along the Bézier path of each z_theta (N, 2), and along the
+        two parallel curves at each of ± ``path_offsets`` (pooled together) → (N, 2 (1 + n_offsets) Σ C_l)."""
         z = z_theta * self.z_scale + self.z_centre
         t = torch.linspace(0, 1, self.path_points)[None, :, None]
         pts = (1 - t) ** 2 * self.start + 2 * t * (1 - t) * z[:, None, :] + t**2 * self.goal  # (N, P, 2)
-        grid = torch.stack([2 * pts[..., 0] - 1, 1 - 2 * pts[..., 1]], dim=-1)[:, None]  # row 0 = top
+        curves = [pts]
+        if self.path_offsets:  # unit normals of the curve from its derivative
+            d = 2 * (1 - t) * (z[:, None, :] - self.start) + 2 * t * (self.goal - z[:, None, :])
+            nrm = torch.stack([-d[..., 1], d[..., 0]], -1) / d.norm(dim=-1, keepdim=True).clamp(min=1e-6)
+            curves += [torch.cat([pts + o * nrm, pts - o * nrm], dim=1) for o in self.path_offsets]
+        n_pts = [c.shape[1] for c in curves]
+        allp = torch.cat(curves, dim=1)
+        grid = torch.stack([2 * allp[..., 0] - 1, 1 - 2 * allp[..., 1]], dim=-1)[:, None]  # row 0 = top
         out = []
         for layer in self.path_layers:
-            mp = maps[layer - 1]
+            mp = maps.maps[layer - 1]
             if self.path_blur:
                 k = 2 * self.path_blur + 1
                 mp = nn.functional.avg_pool2d(mp, k, 1, self.path_blur, count_include_pad=False)
-            vals = nn.functional.grid_sample(mp, grid, align_corners=False).squeeze(2)  # (N, C, P)
-            out += [vals.amax(-1), vals.mean(-1)]
+            vals = nn.functional.grid_sample(mp[maps.index], grid, align_corners=False).squeeze(2)  # (N, C, ΣP)
+            for v in vals.split(n_pts, dim=-1):
+                out += [v.amax(-1), v.mean(-1)]
         return torch.cat(out, dim=-1)
 
     def decode(self, z_img: torch.Tensor) -> torch.Tensor:
         h = self.decoder_fc(z_img).view(-1, self.c3, self.side, self.side)
-        return self.decoder(h)
+        return self.decoder(h.contiguous(memory_format=torch.channels_last))
 
-    def rows_of(self, maps: list[torch.Tensor], index: torch.Tensor) -> list[torch.Tensor | None] | None:
-        """Per-row copies (index (N,)) of the pooled layers' maps; None where unused or pooling is off."""
+    def rows_of(self, maps: list[torch.Tensor], index: torch.Tensor) -> RowMaps | None:
+        """The pooled layers' maps (each (B, C_l, h_l, w_l); None where unused) and each row's image index
+        (N,), for ``logit``; None when pooling is off."""
         if not self.path_points:
             return None
-        return [m[index] if i + 1 in self.path_layers else None for i, m in enumerate(maps)]
+        return RowMaps([m if i + 1 in self.path_layers else None for i, m in enumerate(maps)],
+                       torch.as_tensor(index, dtype=torch.long))
 
     def logit(self, z_img: torch.Tensor, z_theta: torch.Tensor, s: torch.Tensor,
-              maps: list[torch.Tensor | None] | None = None) -> torch.Tensor:
+              maps: RowMaps | None = None) -> torch.Tensor:
         """Validity logit; z_img (N, K), z_theta (N, 2) normalised, s (N, n_types) → (N,).
 
-        ``maps``: each row's conv ReLU maps (``rows_of``), needed when ``path_points`` > 0.
+        ``maps``: the conv ReLU maps and each row's image (``rows_of``), needed when ``path_points`` > 0.
         """
         if self.z_dropout >= 1:  # C never sees z_I (its input stays, as zeros, so the layout is unchanged)
             z_img = torch.zeros_like(z_img)
-        parts = [nn.functional.dropout(z_img, self.z_dropout, self.training), z_theta, s]
+        parts = [nn.functional.dropout(z_img, self.z_dropout, self.training), z_theta]
+        if not self.per_type:
+            parts.append(s)
         if self.path_points:
             if maps is None:
                 raise InvalidInputError("this model pools encoder maps along the path: pass maps")
             parts.append(self.path_pool(maps, z_theta))
-        return self.classifier(torch.cat(parts, dim=-1)).squeeze(-1)
+        x = torch.cat(parts, dim=-1)
+        if not self.per_type:
+            return self.classifier(x).squeeze(-1)
+        out = torch.zeros(len(x))
+        for j, head in enumerate(self.classifier):  # each head runs only on the rows that weight it
+            rows = torch.nonzero(s[:, j]).squeeze(-1)
+            if len(rows):
+                out = out.index_add(0, rows, s[rows, j] * head(x[rows]).squeeze(-1))
+        return out
 
 
 def colour_jitter(x: torch.Tensor, gen: torch.Generator, hue: bool, contrast: float) -> torch.Tensor:
@@ -250,6 +291,11 @@ def item_colour_jitter(x: torch.Tensor, labels: torch.Tensor, amount: float, gen
     gains = 1 + (torch.rand(b, n, 3, generator=gen) * 2 - 1) * amount
     gains[:, 0] = 1.0  # the table keeps its colour (and so its median)
     rows = torch.arange(b)[:, None, None]
+    if contrast <= 1:  # only the item pixels change (a few per cent of the image): index just those
+        bi, hi, wi = torch.nonzero(labels, as_tuple=True)
+        out = x.clone()
+        out[bi, :, hi, wi] = (x[bi, :, hi, wi] * gains[bi, labels[bi, hi, wi]]).clamp(0, 1)
+        return out
     out = x * gains[rows, labels].permute(0, 3, 1, 2)
     if contrast > 1:
         flat = (labels + rows * n).flatten()  # blob id per pixel, (B·H·W,)
@@ -505,7 +551,7 @@ class SpecificationModel:
         """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,)."""
         zi, _, maps = self.net.encode_maps(x)
         zn, out = self._norm_z(z), []
-        for i in range(0, len(z), 256):  # chunks bound the per-row copies of the maps
+        for i in range(0, len(z), 256):  # chunks bound the (rows, points, channels) samples
             r = slice(i, i + 256)
             m = self.net.rows_of(maps, torch.as_tensor(scene[r]))
             out.append(torch.sigmoid(self.net.logit(zi[scene[r]], zn[r], s[r], m)))
@@ -577,7 +623,7 @@ class SpecificationModel:
         eps = torch.randn((k, n, 2), generator=torch.Generator().manual_seed(seed)) if sigma > 0 else None
         if k > 1:  # every draw of a start sees that start's maps
             s = s.repeat(k, 1)
-            m = None if m is None else [None if mp is None else mp.repeat(k, 1, 1, 1) for mp in m]
+            m = None if m is None else RowMaps(m.maps, m.index.repeat(k))
         for step in range(steps):
             zk = zn[None].expand(k, n, 2)
             if eps is not None:
