@@ -290,24 +290,22 @@ def item_colour_jitter(x: torch.Tensor, labels: torch.Tensor, amount: float, gen
     b, n = len(x), int(labels.max()) + 1
     gains = 1 + (torch.rand(b, n, 3, generator=gen) * 2 - 1) * amount
     gains[:, 0] = 1.0  # the table keeps its colour (and so its median)
-    rows = torch.arange(b)[:, None, None]
     if contrast <= 1:  # only the item pixels change (a few per cent of the image): index just those
         bi, hi, wi = torch.nonzero(labels, as_tuple=True)
         out = x.clone()
         out[bi, :, hi, wi] = (x[bi, :, hi, wi] * gains[bi, labels[bi, hi, wi]]).clamp(0, 1)
         return out
+    rows = torch.arange(b)[:, None, None]
     out = x * gains[rows, labels].permute(0, 3, 1, 2)
-    if contrast > 1:
-        flat = (labels + rows * n).flatten()  # blob id per pixel, (B·H·W,)
-        count = torch.bincount(flat, minlength=b * n).clamp(min=1)
-        pix = out.permute(0, 2, 3, 1).reshape(-1, 3)
-        mean = torch.stack([torch.bincount(flat, pix[:, c], b * n) for c in range(3)], -1) / count[:, None]
-        scale = torch.exp((torch.rand(b * n, generator=gen) * 2 - 1) * float(np.log(contrast)))
-        scale.view(b, n)[:, 0] = 1.0
-        m = mean[flat]
-        pix = m + (pix - m) * scale[flat, None]
-        out = pix.reshape(b, *labels.shape[1:], 3).permute(0, 3, 1, 2)
-    return out.clamp(0, 1)
+    flat = (labels + rows * n).flatten()  # blob id per pixel, (B·H·W,)
+    count = torch.bincount(flat, minlength=b * n).clamp(min=1)
+    pix = out.permute(0, 2, 3, 1).reshape(-1, 3)
+    mean = torch.stack([torch.bincount(flat, pix[:, c], b * n) for c in range(3)], -1) / count[:, None]
+    scale = torch.exp((torch.rand(b * n, generator=gen) * 2 - 1) * float(np.log(contrast)))
+    scale.view(b, n)[:, 0] = 1.0
+    m = mean[flat]
+    pix = m + (pix - m) * scale[flat, None]
+    return pix.reshape(b, *labels.shape[1:], 3).permute(0, 3, 1, 2).clamp(0, 1)
 
 
 def mirror_views(images: torch.Tensor, z: torch.Tensor | np.ndarray) -> list[tuple[torch.Tensor, Any]]:
@@ -551,7 +549,7 @@ class SpecificationModel:
         """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,)."""
         zi, _, maps = self.net.encode_maps(x)
         zn, out = self._norm_z(z), []
-        for i in range(0, len(z), 256):  # chunks bound the (rows, points, channels) samples
+        for i in range(0, len(z), 256):  # chunks bound the per-row copies of the maps that path_pool samples
             r = slice(i, i + 256)
             m = self.net.rows_of(maps, torch.as_tensor(scene[r]))
             out.append(torch.sigmoid(self.net.logit(zi[scene[r]], zn[r], s[r], m)))
