@@ -24,12 +24,16 @@ def test_tiny_reproduction_writes_every_key(tmp_path):
             assert isinstance(doc["causal"]["links"][t][o], bool)
             assert 0 < doc["causal"]["p_values"][t][o] <= 1
     assert doc["durations"]["causal_fits"] > 0  # Table 4 asks the mean of cfg.causal_fits fits
+    after = doc["causal"]["after_queries"]  # the same analysis on the data extended by answered queries
+    assert after["queries"]["n"] > 0 and set(after["links"]) == set(doc["causal"]["links"])
+    assert isinstance(doc["targets"]["causal_recovered_after_queries"], bool)
     for p in ("user1", "user2", "user3"):
         for th in ("T_min", "R_1", "R_2"):
             r = doc["rules"][p][th]
             assert r["min"] <= r["true"] <= r["max"]
     for f in ("fig28_accuracy.png", "fig29_latent.png", "fig30_editing.png", "fig31_envelopes.png",
-              "table4_causal.png", "fig4_interpolation.png", "fig31_costmap_path.png"):
+              "table4_causal.png", "table4_causal_after_queries.png", "fig4_interpolation.png",
+              "fig31_costmap_path.png"):
         assert (tmp_path / f).exists()
 
 
@@ -51,5 +55,20 @@ def test_mean_surrogate_averages_its_models():
         def predict_proba(self, images, z, user_type, scene=None):
             return np.full(len(z), self.v)
 
-    sur = E._MeanSurrogate([Const(0.2), Const(0.6)])
+    sur = E.MeanSurrogate([Const(0.2), Const(0.6)])
     np.testing.assert_allclose(sur.predict_proba(None, np.zeros((3, 2)), "normal", scene=np.zeros(3, int)), 0.4)
+
+
+def test_links_over_seeds_tiny(tmp_path):
+    from skillweave.experiments import specification_links as L
+
+    base = E.Config(seeds=1, n_train_scenes=2, n_test_scenes=2, model_steps=3, causal_z_per_scene=4,
+                    causal_permutations=50, causal_fits=1)
+    res = L.run(L.Config(seeds=2, base=base), tmp_path, SweepBackend(workers=1, progress=False))
+    doc = json.loads((tmp_path / "specification-links.json").read_text())
+    assert doc["seeds"] == [1000, 1001] and (tmp_path / "table4_links_over_seeds.png").exists()
+    for when in ("before", "after"):
+        rate = res["summary"][when]["link_rate"]
+        assert all(0 <= rate[t][o] <= 1 for t in E.TYPES for o in E.ITEMS)
+    n, frac = res["per_seed"][0]["near_item_valid"]["normal"]["glass"]
+    assert frac is None or (n > 0 and frac == 0.0)  # a path near a glass is never valid for a normal user

@@ -43,6 +43,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "ch. 4 Fig 28-31, Tables 3-5: specification model, editing, causal links, CP-SAT envelopes",
         ),
         ExperimentEntry(
+            "specification-links",
+            "skillweave.experiments.specification_links",
+            "ch. 4 Table 4 over data randomisations: link rates before / after isolating queries",
+        ),
+        ExperimentEntry(
             "lfii-navigation",
             "skillweave.experiments.lfii_navigation",
             "ch. 5 Tables 8-9, Fig 35-36: learning from inverse intervention on 2-D navigation",

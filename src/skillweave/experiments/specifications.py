@@ -7,7 +7,8 @@ Sections (each a key of the results JSON):
 * ``latent``: Fig 29, validity over the z_θ plane per user type for one scene + sampled bundles.
 * ``interpolation``: blend the type conditioning careful → aggressive; validity of the samples.
 * ``editing``: Table 3 / Fig 30, 30 gradient steps on z_θ from an invalid start; judged by the rule.
-* ``causal``: Table 4, Eq. 12-13 with permutation tests; the link matrix.
+* ``causal``: Table 4, Eq. 12-13 with permutation tests; the link matrix. ``causal.after_queries``: the
+  same analysis after the simulated users labelled isolating queries (``specify.queries``).
 * ``rules``: Table 5 / Fig 31, CP-SAT envelopes on the drill workbench; a cost map and a planned path.
 """
 
@@ -47,6 +48,7 @@ class Config:
     causal_z_per_scene: int = 32
     causal_permutations: int = 5000
     causal_fits: int = 3  # Table 4's surrogate: mean prediction of this many fits of the main model (seeds differ)
+    query_per_item: int = 2  # isolating queries per item type and training scene (each with a partner)
     interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     interp_scenes: int = 10
     rules_examples: tuple[int, ...] = (2, 5, 10, 20, 40)
@@ -64,7 +66,8 @@ def make_config(quick: bool, seeds: int | None) -> Config:
 
 
 # --- data ---------------------------------------------------------------------------------------------------
-def _data(seed: int, cfg: Config):
+def tabletop_data(seed: int, cfg: Config):
+    """Training and novel-item test splits of data randomisation ``seed`` (§4.7.1 sizes from ``cfg``)."""
     from skillweave.specify.tabletop import make_split
 
     rng = np.random.default_rng(seed)
@@ -73,7 +76,8 @@ def _data(seed: int, cfg: Config):
     return train, test
 
 
-def _model_config(seed: int, variant: str, cfg: Config):
+def model_config(seed: int, variant: str, cfg: Config):
+    """The reproduction's SpecificationConfig for ``variant`` ("full" | "ae" | "classifier")."""
     from skillweave.specify.model import SpecificationConfig
 
     # z_I dropout 0.9: with 20 scenes per type (one demonstration each at k = 1) C otherwise learns
@@ -106,7 +110,7 @@ def accuracy_cell(seed: int, variant: str, cfg: Config) -> dict:
     from skillweave.specify.model import SpecificationModel
 
     torch.set_num_threads(1)
-    train, test = _data(seed, cfg)
+    train, test = tabletop_data(seed, cfg)
     out, t0 = [], time.perf_counter()
     for k in cfg.per_scene:
         data = train.subset(k, np.random.default_rng(seed * 1000 + k))
@@ -114,7 +118,7 @@ def accuracy_cell(seed: int, variant: str, cfg: Config) -> dict:
             irl = MaxEntIRL().fit(data)
             out.append(_accuracy(irl.predict_proba, test))
         else:
-            m = SpecificationModel(_model_config(seed, variant, cfg)).fit(data)
+            m = SpecificationModel(model_config(seed, variant, cfg)).fit(data)
             out.append(_accuracy(lambda im, z, t, sc, m=m: m.predict_proba(im, z, t, scene=sc), test))
     return {"seed": seed, "variant": variant, "accuracy": out, "seconds": time.perf_counter() - t0}
 
@@ -234,9 +238,10 @@ def _editing_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gen
     return {**res, "n": res_n}
 
 
-def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Generator) -> dict:
-    import matplotlib.pyplot as plt
-
+def causal_table(model, test, cfg: Config, out_dir: Path | None, rng: np.random.Generator,
+                 name: str = "table4_causal", title: str = "Table 4") -> dict:
+    """Table 4 on surrogate ``model`` (random paths from ``rng``); the true rules' table beside it for
+    comparison; ``out_dir/name.png`` unless ``out_dir`` is None."""
     from skillweave.specify.causal import CausalConfig, paired_permutation_test, symbol_effects, type_effects
     from skillweave.specify.demonstrators import Z_HIGH, Z_LOW, z_valid
     from skillweave.specify.scenes import DIAG_BAND, Scene, overlay_symbol, random_symbol, symbol_distance
@@ -284,6 +289,19 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
             oracle_p_values[t][o] = pv
             oracle_links[t][o] = bool(pv < ccfg.alpha and abs(per.mean() - base.mean()) >= ccfg.min_effect)
     recovered = all(sym["links"][t][o] == EXPECTED_LINKS[t][o] for t in TYPES for o in ITEMS)
+    if out_dir is not None:
+        _plot_table4(sym, out_dir, name, title)
+    return {
+        "p_valid": sym["p_valid"], "links": sym["links"], "p_values": sym["p_values"], "effect": sym["effect"],
+        "type_effects": typ, "true_p_valid": true_p, "oracle_links": oracle_links,
+        "oracle_p_values": oracle_p_values, "expected_links": EXPECTED_LINKS,
+        "recovered": recovered, "settings": asdict(ccfg), "seconds": time.perf_counter() - t0,
+    }
+
+
+def _plot_table4(sym: dict, out_dir: Path, name: str, title: str) -> None:
+    import matplotlib.pyplot as plt
+
     fig, ax = plt.subplots(figsize=(6, 3))
     mat = np.array([[sym["p_valid"][t][c] for c in ("none", *ITEMS)] for t in TYPES])
     ax.imshow(mat, cmap="RdYlGn", vmin=0, vmax=1)
@@ -294,16 +312,10 @@ def _causal_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gene
                     fontweight="bold" if bold else "normal")
     ax.set_xticks(range(5), ["none", *ITEMS])
     ax.set_yticks(range(3), TYPES)
-    ax.set_title("Table 4: E[p(v | x, do(·))] (* = causal link)")
+    ax.set_title(f"{title}: E[p(v | x, do(·))] (* = causal link)")
     fig.tight_layout()
-    fig.savefig(out_dir / "table4_causal.png", dpi=110)
+    fig.savefig(out_dir / f"{name}.png", dpi=110)
     plt.close(fig)
-    return {
-        "p_valid": sym["p_valid"], "links": sym["links"], "p_values": sym["p_values"], "effect": sym["effect"],
-        "type_effects": typ, "true_p_valid": true_p, "oracle_links": oracle_links,
-        "oracle_p_values": oracle_p_values, "expected_links": EXPECTED_LINKS,
-        "recovered": recovered, "settings": asdict(ccfg), "seconds": time.perf_counter() - t0,
-    }
 
 
 # --- rules ----------------------------------------------------------------------------------------------------
@@ -432,7 +444,7 @@ def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
                 "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts} for v, a in acc.items()}
 
 
-class _MeanSurrogate:
+class MeanSurrogate:
     """predict_proba = the mean of several specification models' predictions."""
 
     def __init__(self, models: list) -> None:
@@ -455,8 +467,8 @@ def main_cell(config: Config, out_dir: str) -> dict:
     out, durations, results = Path(out_dir), {}, {}
     rng = np.random.default_rng(config.seed)
     t0 = time.perf_counter()
-    train, test = _data(config.seed, config)
-    model = SpecificationModel(_model_config(config.seed, "full", config)).fit(train.all())
+    train, test = tabletop_data(config.seed, config)
+    model = SpecificationModel(model_config(config.seed, "full", config)).fit(train.all())
     model.save(out / "model_full")
     durations["main_model"] = time.perf_counter() - t0
     for name, fn in (("latent", _latent_section), ("interpolation", _interpolation_section),
@@ -467,13 +479,41 @@ def main_cell(config: Config, out_dir: str) -> dict:
     # the causal queries ask what the data imply, so they run on the mean of several fits: one fit's
     # idiosyncratic reaction to an item is not a property of the specification
     t0 = time.perf_counter()
-    fits = [model] + [SpecificationModel(_model_config(config.seed + 100 * k, "full", config)).fit(train.all())
+    fits = [model] + [SpecificationModel(model_config(config.seed + 100 * k, "full", config)).fit(train.all())
                       for k in range(1, config.causal_fits)]
     durations["causal_fits"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    results["causal"] = _causal_section(_MeanSurrogate(fits), test, config, out, rng)
+    rng_again = np.random.default_rng()
+    rng_again.bit_generator.state = rng.bit_generator.state  # the same random paths for the second analysis
+    results["causal"] = causal_table(MeanSurrogate(fits), test, config, out, rng)
     durations["causal"] = time.perf_counter() - t0
+    # the analysis again after the users labelled isolating queries (specify.queries): in random
+    # demonstrations a harmless item can co-occur with one that matters, and the surrogate learns that
+    t0 = time.perf_counter()
+    data, asked = answer_queries(train, config)
+    fits = [SpecificationModel(model_config(config.seed + 100 * k, "full", config)).fit(data)
+            for k in range(config.causal_fits)]
+    results["causal"]["after_queries"] = {
+        **causal_table(MeanSurrogate(fits), test, config, out, rng_again, "table4_causal_after_queries",
+                          "Table 4 after isolating queries"),
+        "queries": asked,
+    }
+    durations["causal_after_queries"] = time.perf_counter() - t0
     return {"results": results, "durations": durations}
+
+
+def answer_queries(train, cfg: Config):
+    """Isolating queries on every training scene, labelled by that scene's simulated user; the extended data."""
+    from skillweave.specify.demonstrators import z_valid
+    from skillweave.specify.queries import QueryConfig, isolating_queries
+
+    qcfg = QueryConfig(per_item=cfg.query_per_item)
+    q = isolating_queries(train.scenes, np.random.default_rng(cfg.seed + 2), qcfg)
+    types = [train.user_type[i] for i in q.scene]
+    valid = [bool(z_valid(z, train.scenes[i], t)[0]) for z, i, t in zip(q.z, q.scene, types)]
+    asked = {"n": len(q), "n_demonstrations": int(sum(len(v) for v in train.valid)), "settings": asdict(qcfg),
+             "valid_fraction": {t: float(np.mean([v for v, tt in zip(valid, types) if tt == t])) for t in TYPES}}
+    return train.all().extend(q.scene, q.z, valid, types), asked
 
 
 def rules_cell(config: Config, out_dir: str) -> dict:
@@ -533,6 +573,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
         "editing": {t: (results["editing"][t] or 0) >= g for t, g in
                     (("careful", 0.75), ("normal", 0.95), ("aggressive", 1.0))},
         "causal_recovered": results["causal"]["recovered"],
+        "causal_recovered_after_queries": results["causal"]["after_queries"]["recovered"],
         "thresholds_inside": all(r[n]["inside"] for r in results["rules"].values() for n in ("T_min", "R_1", "R_2")),
         "envelopes_narrow": all(r["narrows"] for r in results["rules"].values()),
     }

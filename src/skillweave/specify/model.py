@@ -366,6 +366,22 @@ class SpecificationData:
         z = fit_control_points(trajectories, np.array(cfg.start), np.array(cfg.goal), cfg.endpoint_tol)
         return cls(np.asarray(images), np.asarray(scene, int), z, np.asarray(valid, bool), list(user_type))
 
+    def extend(self, scene: Sequence[int], z: np.ndarray, valid: Sequence[bool],
+               user_type: Sequence[str]) -> SpecificationData:
+        """A copy with more labelled examples on the same images (e.g. answered queries); z shape (m, 2)."""
+        z = check_finite(np.asarray(z, float).reshape(-1, 2), "control points z")
+        scene = np.asarray(scene, int).reshape(-1)
+        if not (len(scene) == len(z) == len(valid) == len(user_type)):
+            raise InvalidInputError(
+                f"scene ({len(scene)}), z ({len(z)}), valid ({len(valid)}) and user_type ({len(user_type)}) "
+                "must have one entry per example"
+            )
+        if len(scene) and (scene.min() < 0 or scene.max() >= len(self.images)):
+            raise InvalidInputError(f"scene indices must lie in [0, {len(self.images)})")
+        return SpecificationData(self.images, np.concatenate([self.scene, scene]), np.concatenate([self.z, z]),
+                                 np.concatenate([self.valid, np.asarray(valid, bool)]),
+                                 [*self.user_type, *user_type])
+
 
 class SpecificationModel:
     """Fit / predict / sample / edit / save / load around :class:`SpecificationNet`."""

@@ -1,0 +1,141 @@
+"""Table 4 over data randomisations: how often the causal analysis finds each link, before and after the
+simulated users answer isolating queries (``skillweave.specify.queries``).
+
+The ``specifications`` reproduction shows Table 4 for one data set. Whether a harmless item gets a link
+there depends on chance correlations in that set's 200 demonstrations per type (docs/specify.md), so this
+experiment repeats the analysis on ``seeds`` data randomisations and reports, per (type, item), the
+fraction of data sets with a link, the effects per data set, and the confound behind them: the fraction of
+each type's training paths near an item that its user called valid.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from skillweave.core.results import write_results
+from skillweave.experiments import specifications as spec
+from skillweave.sweep import SweepBackend, run_cells
+
+NEAR = 0.04  # "a path near an item": within the users' clearance (table units)
+
+
+@dataclass
+class Config:
+    """Data randomisations 1000, 1001, ...; the rest as in the ``specifications`` reproduction."""
+
+    seeds: int = 10
+    base: spec.Config = field(default_factory=spec.Config)
+
+
+def make_config(quick: bool, seeds: int | None) -> Config:
+    base = spec.make_config(quick, None)
+    cfg = Config(seeds=2 if quick else 10, base=base)
+    if seeds is not None:
+        cfg.seeds = seeds
+    return cfg
+
+
+def near_item_validity(train, user_type: str, item: str) -> tuple[int, float | None]:
+    """(count, valid fraction) of ``user_type``'s training paths that pass within NEAR of an ``item``."""
+    from skillweave.specify.bezier import bezier_path
+    from skillweave.specify.scenes import symbol_distance
+
+    near: list[bool] = []
+    for i, sc in enumerate(train.scenes):
+        syms = [s for s in sc.symbols if s.type == item]
+        if train.user_type[i] != user_type or not syms:
+            continue
+        d = symbol_distance(bezier_path(train.z[i], sc.start, sc.goal, 120), syms).min(axis=(1, 2))
+        near += list(train.valid[i][d < NEAR])
+    return len(near), (float(np.mean(near)) if near else None)
+
+
+def seed_cell(seed: int, cfg: Config) -> dict:
+    """Table 4 (3-fit surrogate) for data seed ``seed``, then again after the queries are answered."""
+    import torch
+
+    from skillweave.specify.model import SpecificationModel
+
+    torch.set_num_threads(1)
+    t0 = time.perf_counter()
+    c = replace(cfg.base, seed=seed)
+    train, test = spec.tabletop_data(seed, c)
+
+    def surrogate(data):
+        return spec.MeanSurrogate([SpecificationModel(spec.model_config(seed + 100 * k, "full", c)).fit(data)
+                                   for k in range(c.causal_fits)])
+
+    rng = np.random.default_rng(seed)
+    again = np.random.default_rng()
+    again.bit_generator.state = rng.bit_generator.state
+    before = spec.causal_table(surrogate(train.all()), test, c, None, rng)
+    data, asked = spec.answer_queries(train, c)
+    after = spec.causal_table(surrogate(data), test, c, None, again)
+    keep = ("links", "effect", "p_values", "recovered")
+    confound = {t: {o: near_item_validity(train, t, o) for o in spec.ITEMS} for t in spec.TYPES}
+    return {"seed": seed, "before": {k: before[k] for k in keep}, "after": {k: after[k] for k in keep},
+            "queries": asked, "near_item_valid": confound, "seconds": time.perf_counter() - t0}
+
+
+def _plot(summary: dict, cells: list[dict], out_dir: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [1, 1, 1.3]})
+    for ax, when in zip(axes[:2], ("before", "after")):
+        mat = np.array([[summary[when]["link_rate"][t][o] for o in spec.ITEMS] for t in spec.TYPES])
+        ax.imshow(mat, cmap="Greys", vmin=0, vmax=1.6)
+        for r, t in enumerate(spec.TYPES):
+            for k, o in enumerate(spec.ITEMS):
+                want = spec.EXPECTED_LINKS[t][o]
+                ax.text(k, r, f"{mat[r, k]:.0%}" + (" ✓" if want else ""), ha="center", va="center",
+                        color="black")
+        ax.set_xticks(range(len(spec.ITEMS)), spec.ITEMS)
+        ax.set_yticks(range(len(spec.TYPES)), spec.TYPES)
+        n_rec = summary[when]["recovered"]
+        ax.set_title(f"links found, {when} queries\n(structure recovered in {n_rec}/{len(cells)} data sets; ✓ = true)",
+                     fontsize=10)
+    ax = axes[2]
+    x = [c["near_item_valid"]["normal"]["plate"][1] for c in cells]
+    for when, m in (("before", "o"), ("after", "s")):
+        y = [c[when]["effect"]["normal"]["plate"] for c in cells]
+        ax.scatter(x, y, marker=m, label=f"{when} queries")
+    ax.axhspan(-0.05, 0.05, color="green", alpha=0.1, label="|Δ| < 0.05 (no link)")
+    ax.set_xlabel("normal's training paths near a plate: fraction valid")
+    ax.set_ylabel("Δ p(valid), normal, do(add plate)")
+    ax.legend(fontsize=8)
+    ax.set_title("the spurious plate effect follows the data's confound")
+    fig.tight_layout()
+    fig.savefig(out_dir / "table4_links_over_seeds.png", dpi=110)
+    plt.close(fig)
+
+
+def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
+    """One cell per data seed; link rates, effects and the confound statistic in ``specification-links.json``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    seeds = [1000 + s for s in range(config.seeds)]
+    cells = run_cells(seed_cell, [{"seed": s, "cfg": config} for s in seeds], backend, desc="specification-links")
+    summary: dict = {}
+    for when in ("before", "after"):
+        summary[when] = {
+            "link_rate": {t: {o: float(np.mean([c[when]["links"][t][o] for c in cells])) for o in spec.ITEMS}
+                          for t in spec.TYPES},
+            "effect_mean": {t: {o: float(np.mean([c[when]["effect"][t][o] for c in cells])) for o in spec.ITEMS}
+                            for t in spec.TYPES},
+            "recovered": int(sum(c[when]["recovered"] for c in cells)),
+        }
+    _plot(summary, cells, out_dir)
+    results = {"summary": summary, "per_seed": cells, "expected_links": spec.EXPECTED_LINKS,
+               "queries_settings": cells[0]["queries"]["settings"] if cells else None}
+    write_results(out_dir, "specification-links", results, config=asdict(config), seeds=seeds,
+                  durations={"wall": time.perf_counter() - t0,
+                             "cells_cpu": float(sum(c["seconds"] for c in cells))})
+    return results
