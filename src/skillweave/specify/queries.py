@@ -1,9 +1,9 @@
 """Isolating queries: paths the learner asks the user to label, one item at a time (§4.8.3 follow-up).
 
 Why: with a few random demonstrations per scene an item that does not matter can co-occur with one that
-does. On the tabletop the items crowd the start-goal diagonal, so a normal user's paths over a plate
-mostly pass a glass too: of such paths in a 20-scene training set, 30-45 % are valid where the plate
-alone would make them 100 % valid. The surrogate learns that correlation and the causal analysis (Eq. 13)
+does. On the tabletop the items crowd the start-goal diagonal, so a normal user's paths near a plate
+often pass a glass too: 39-74 % of such paths are valid in the reproduction's 10 training sets, where the
+plate alone would make all of them valid. The surrogate learns that correlation and the causal analysis (Eq. 13)
 duly reports a plate link the user never meant. The remedy a user would choose is to ask: "is this path
 over the plate, and clear of everything else, all right?". Optionally each query comes with a partner
 path that keeps clear of every item (measured: no better on the tabletop, so off by default).
