@@ -58,23 +58,15 @@ def seed_cell(seed: int, cfg: Config) -> dict:
     """Table 4 (3-fit surrogate) for data seed ``seed``, then again after the queries are answered."""
     import torch
 
-    from skillweave.specify.model import SpecificationModel
-
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     c = replace(cfg.base, seed=seed)
     train, test = spec.tabletop_data(seed, c)
-
-    def surrogate(data):
-        return spec.MeanSurrogate([SpecificationModel(spec.model_config(seed + 100 * k, "full", c)).fit(data)
-                                   for k in range(c.causal_fits)])
-
     rng = np.random.default_rng(seed)
-    again = np.random.default_rng()
-    again.bit_generator.state = rng.bit_generator.state
-    before = spec.causal_table(surrogate(train.all()), test, c, None, rng)
+    again = spec.twin_rng(rng)
+    before = spec.causal_table(spec.fit_surrogate(train.all(), c), test, c, None, rng)
     data, asked = spec.answer_queries(train, c)
-    after = spec.causal_table(surrogate(data), test, c, None, again)
+    after = spec.causal_table(spec.fit_surrogate(data, c), test, c, None, again)
     keep = ("links", "effect", "p_values", "recovered")
     confound = {t: {o: near_item_validity(train, t, o) for o in spec.ITEMS} for t in spec.TYPES}
     return {"seed": seed, "before": {k: before[k] for k in keep}, "after": {k: after[k] for k in keep},

@@ -48,7 +48,7 @@ class Config:
     causal_z_per_scene: int = 32
     causal_permutations: int = 5000
     causal_fits: int = 3  # Table 4's surrogate: mean prediction of this many fits of the main model (seeds differ)
-    query_per_item: int = 2  # isolating queries per item type and training scene (each with a partner)
+    query_per_item: int = 2  # isolating queries per item type and training scene
     interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     interp_scenes: int = 10
     rules_examples: tuple[int, ...] = (2, 5, 10, 20, 40)
@@ -454,6 +454,24 @@ class MeanSurrogate:
         return np.mean([m.predict_proba(images, z, user_type, scene=scene) for m in self.models], axis=0)
 
 
+def fit_surrogate(data, cfg: Config, first=None) -> MeanSurrogate:
+    """Table 4's surrogate: ``cfg.causal_fits`` fits of the full model on ``data`` (model seeds
+    ``cfg.seed`` + 100 k); ``first``, if given, is the k = 0 fit already made."""
+    from skillweave.specify.model import SpecificationModel
+
+    fits = [] if first is None else [first]
+    fits += [SpecificationModel(model_config(cfg.seed + 100 * k, "full", cfg)).fit(data)
+             for k in range(len(fits), cfg.causal_fits)]
+    return MeanSurrogate(fits)
+
+
+def twin_rng(rng: np.random.Generator) -> np.random.Generator:
+    """A generator in ``rng``'s current state: the second Table 4 draws the same random paths as the first."""
+    twin = np.random.default_rng()
+    twin.bit_generator.state = rng.bit_generator.state
+    return twin
+
+
 def main_cell(config: Config, out_dir: str) -> dict:
     """The main full model (data seed ``config.seed``, all demonstrations) and the sections that use it."""
     import matplotlib
@@ -479,23 +497,19 @@ def main_cell(config: Config, out_dir: str) -> dict:
     # the causal queries ask what the data imply, so they run on the mean of several fits: one fit's
     # idiosyncratic reaction to an item is not a property of the specification
     t0 = time.perf_counter()
-    fits = [model] + [SpecificationModel(model_config(config.seed + 100 * k, "full", config)).fit(train.all())
-                      for k in range(1, config.causal_fits)]
+    surrogate = fit_surrogate(train.all(), config, first=model)
     durations["causal_fits"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    rng_again = np.random.default_rng()
-    rng_again.bit_generator.state = rng.bit_generator.state  # the same random paths for the second analysis
-    results["causal"] = causal_table(MeanSurrogate(fits), test, config, out, rng)
+    rng_again = twin_rng(rng)
+    results["causal"] = causal_table(surrogate, test, config, out, rng)
     durations["causal"] = time.perf_counter() - t0
     # the analysis again after the users labelled isolating queries (specify.queries): in random
     # demonstrations a harmless item can co-occur with one that matters, and the surrogate learns that
     t0 = time.perf_counter()
     data, asked = answer_queries(train, config)
-    fits = [SpecificationModel(model_config(config.seed + 100 * k, "full", config)).fit(data)
-            for k in range(config.causal_fits)]
     results["causal"]["after_queries"] = {
-        **causal_table(MeanSurrogate(fits), test, config, out, rng_again, "table4_causal_after_queries",
-                          "Table 4 after isolating queries"),
+        **causal_table(fit_surrogate(data, config), test, config, out, rng_again, "table4_causal_after_queries",
+                       "Table 4 after isolating queries"),
         "queries": asked,
     }
     durations["causal_after_queries"] = time.perf_counter() - t0
