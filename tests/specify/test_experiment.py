@@ -1,7 +1,5 @@
 import json
 
-import numpy as np
-
 from skillweave.experiments import specifications as E
 from skillweave.sweep import SweepBackend
 
@@ -45,18 +43,6 @@ def test_quick_keeps_target_counts_and_counts_are_independent():
     both = E.accuracy_cell(1000, "classifier", cfg)["accuracy"]
     cfg.per_scene = (2,)
     assert E.accuracy_cell(1000, "classifier", cfg)["accuracy"] == [both[1]]
-
-
-def test_mean_surrogate_averages_its_models():
-    class Const:
-        def __init__(self, v):
-            self.v = v
-
-        def predict_proba(self, images, z, user_type, scene=None):
-            return np.full(len(z), self.v)
-
-    sur = E.MeanSurrogate([Const(0.2), Const(0.6)])
-    np.testing.assert_allclose(sur.predict_proba(None, np.zeros((3, 2)), "normal", scene=np.zeros(3, int)), 0.4)
 
 
 def test_links_over_seeds_tiny(tmp_path):

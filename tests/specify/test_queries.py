@@ -5,7 +5,7 @@ from skillweave.core.validation import InvalidInputError
 from skillweave.specify.bezier import bezier_path
 from skillweave.specify.demonstrators import z_valid
 from skillweave.specify.model import SpecificationData
-from skillweave.specify.queries import QueryConfig, isolating_queries
+from skillweave.specify.queries import QueryConfig, isolating_queries, near_item_overlap
 from skillweave.specify.scenes import Scene, Symbol, symbol_distance
 
 
@@ -55,3 +55,27 @@ def test_query_config_and_extend_validate():
         d.extend([0, 1], [[0.4, 0.6]], [True], ["normal"])
     with pytest.raises(InvalidInputError):
         d.extend([0], [[np.nan, 0.6]], [True], ["normal"])
+
+
+def test_near_item_overlap_counts_labels_and_co_occurrence():
+    # a plate beside a glass: some paths pass one of them, some both (the co-occurrence a surrogate cannot split)
+    sc = Scene([Symbol("plate", 0.3, 0.45, 0.085), Symbol("glass", 0.5, 0.5, 0.042)])
+    cfg = QueryConfig()
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 41), np.linspace(0, 1, 41)), -1).reshape(-1, 2)
+    d = np.array([_distances(g, sc, cfg) for g in grid])  # (grid, [plate, glass])
+    plate = grid[(d[:, 0] <= 0.02) & (d[:, 1] >= 0.08)][:3]
+    glass = grid[(d[:, 1] <= 0.02) & (d[:, 0] >= 0.08)][:2]
+    both = grid[(d <= 0.02).all(1)][:1]
+    assert len(plate) == 3 and len(glass) == 2 and len(both) == 1
+    z = np.concatenate([plate, glass, both])
+    valid = np.array([bool(z_valid(zi, sc, "normal")[0]) for zi in z])
+    np.testing.assert_array_equal(valid, [True, True, True, False, False, False])
+    data = SpecificationData(np.zeros((1, 100, 100, 3), np.uint8), np.zeros(len(z), int), z, valid,
+                             ["normal"] * len(z))
+    rep = near_item_overlap([sc], data)["normal"]
+    assert rep["plate"]["n"] == 4 and rep["glass"]["n"] == 3
+    assert rep["plate"]["valid"] == 0.75 and rep["glass"]["valid"] == 0.0
+    assert rep["plate"]["also_near"]["glass"] == 0.25 and rep["glass"]["also_near"]["plate"] == 1 / 3
+    assert rep["bowl"] == {"n": 0, "valid": None, "also_near": {o: None for o in ("plate", "cutlery", "glass")}}
+    with pytest.raises(InvalidInputError, match="one scene of symbols per image"):
+        near_item_overlap([sc, sc], data)

@@ -39,24 +39,11 @@ def make_config(quick: bool, seeds: int | None) -> Config:
     return cfg
 
 
-def near_item_validity(train, user_type: str, item: str) -> tuple[int, float | None]:
-    """(count, valid fraction) of ``user_type``'s training paths that pass within NEAR of an ``item``."""
-    from skillweave.specify.bezier import bezier_path
-    from skillweave.specify.scenes import symbol_distance
-
-    near: list[bool] = []
-    for i, sc in enumerate(train.scenes):
-        syms = [s for s in sc.symbols if s.type == item]
-        if train.user_type[i] != user_type or not syms:
-            continue
-        d = symbol_distance(bezier_path(train.z[i], sc.start, sc.goal, 120), syms).min(axis=(1, 2))
-        near += list(train.valid[i][d < NEAR])
-    return len(near), (float(np.mean(near)) if near else None)
-
-
 def seed_cell(seed: int, cfg: Config) -> dict:
     """Table 4 (3-fit surrogate) for data seed ``seed``, then again after the queries are answered."""
     import torch
+
+    from skillweave.specify.queries import near_item_overlap
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
@@ -67,10 +54,12 @@ def seed_cell(seed: int, cfg: Config) -> dict:
     before = spec.causal_table(spec.fit_surrogate(train.all(), c), test, c, None, rng)
     data, asked = spec.answer_queries(train, c)
     after = spec.causal_table(spec.fit_surrogate(data, c), test, c, None, again)
-    keep = ("links", "effect", "p_values", "recovered")
-    confound = {t: {o: near_item_validity(train, t, o) for o in spec.ITEMS} for t in spec.TYPES}
+    keep = ("links", "effect", "effect_members", "p_values", "recovered")
+    overlap = near_item_overlap(train.scenes, train.all(), NEAR)
+    confound = {t: {o: [overlap[t][o]["n"], overlap[t][o]["valid"]] for o in spec.ITEMS} for t in spec.TYPES}
     return {"seed": seed, "before": {k: before[k] for k in keep}, "after": {k: after[k] for k in keep},
-            "queries": asked, "near_item_valid": confound, "seconds": time.perf_counter() - t0}
+            "queries": asked, "near_item_valid": confound, "near_item_overlap": overlap,
+            "seconds": time.perf_counter() - t0}
 
 
 def _plot(summary: dict, cells: list[dict], out_dir: Path) -> None:
@@ -93,8 +82,10 @@ def _plot(summary: dict, cells: list[dict], out_dir: Path) -> None:
     ax = axes[2]
     x = [c["near_item_valid"]["normal"]["plate"][1] for c in cells]
     for when, m in (("before", "o"), ("after", "s")):
-        y = [c[when]["effect"]["normal"]["plate"] for c in cells]
-        ax.scatter(x, y, marker=m, label=f"{when} queries")
+        y = np.array([c[when]["effect"]["normal"]["plate"] for c in cells])
+        fits = [c[when]["effect_members"]["normal"]["plate"] for c in cells]
+        span = np.array([[yi - min(f), max(f) - yi] for yi, f in zip(y, fits)]).T  # each fit's own effect
+        ax.errorbar(x, y, yerr=span, fmt=m, capsize=2, label=f"{when} queries (bars: range over the fits)")
     ax.axhspan(-0.05, 0.05, color="green", alpha=0.1, label="|Δ| < 0.05 (no link)")
     ax.set_xlabel("normal's training paths near a plate: fraction valid")
     ax.set_ylabel("Δ p(valid), normal, do(add plate)")

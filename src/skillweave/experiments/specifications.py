@@ -266,7 +266,9 @@ def causal_table(model, test, cfg: Config, out_dir: Path | None, rng: np.random.
             return overlay_symbol(image, s, "novel")
         return f
 
-    def predict(images, zz, sc, t):
+    def predict(images, zz, sc, t):  # an ensemble's members separately, so Table 4 reports each fit's effect
+        if hasattr(model, "predict_members"):
+            return model.predict_members(images, zz, t, scene=sc)
         return model.predict_proba(images, zz, t, scene=sc)
 
     t0 = time.perf_counter()
@@ -293,6 +295,7 @@ def causal_table(model, test, cfg: Config, out_dir: Path | None, rng: np.random.
         _plot_table4(sym, out_dir, name, title)
     return {
         "p_valid": sym["p_valid"], "links": sym["links"], "p_values": sym["p_values"], "effect": sym["effect"],
+        "effect_members": sym["effect_members"],
         "type_effects": typ, "true_p_valid": true_p, "oracle_links": oracle_links,
         "oracle_p_values": oracle_p_values, "expected_links": EXPECTED_LINKS,
         "recovered": recovered, "settings": asdict(ccfg), "seconds": time.perf_counter() - t0,
@@ -444,25 +447,16 @@ def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
                 "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts} for v, a in acc.items()}
 
 
-class MeanSurrogate:
-    """predict_proba = the mean of several specification models' predictions."""
-
-    def __init__(self, models: list) -> None:
-        self.models = models
-
-    def predict_proba(self, images, z, user_type, scene=None) -> np.ndarray:
-        return np.mean([m.predict_proba(images, z, user_type, scene=scene) for m in self.models], axis=0)
-
-
-def fit_surrogate(data, cfg: Config, first=None) -> MeanSurrogate:
-    """Table 4's surrogate: ``cfg.causal_fits`` fits of the full model on ``data`` (model seeds
-    ``cfg.seed`` + 100 k); ``first``, if given, is the k = 0 fit already made."""
+def fit_surrogate(data, cfg: Config, first=None):
+    """Table 4's surrogate, a :class:`~skillweave.specify.causal.SurrogateEnsemble` of ``cfg.causal_fits`` fits
+    of the full model on ``data`` (model seeds ``cfg.seed`` + 100 k); ``first``: the k = 0 fit, if already made."""
+    from skillweave.specify.causal import SurrogateEnsemble
     from skillweave.specify.model import SpecificationModel
 
     fits = [] if first is None else [first]
     fits += [SpecificationModel(model_config(cfg.seed + 100 * k, "full", cfg)).fit(data)
              for k in range(len(fits), cfg.causal_fits)]
-    return MeanSurrogate(fits)
+    return SurrogateEnsemble(fits)
 
 
 def twin_rng(rng: np.random.Generator) -> np.random.Generator:

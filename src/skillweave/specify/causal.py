@@ -7,6 +7,11 @@ E[p(v | x, do(add item o))] with ``o`` overlaid on the image by a caller-supplie
 per-scene mean differences (scenes are the independent units); a link needs p < ``alpha`` *and* an
 effect of at least ``min_effect`` in mean validity, so that a statistically detectable but negligible
 drift of a network that should not react does not count as a causal link.
+
+A surrogate may be an ensemble (:class:`SurrogateEnsemble`, independently trained fits on the same
+data): the test runs on the ensemble's mean, and each member's own effect is reported beside it
+(``effect_members``), so a user can see whether a link is what every fit learned from the data or one
+fit's idiosyncrasy.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import numpy as np
 from skillweave.core.validation import InvalidInputError
 
 Predict = Callable[[np.ndarray, np.ndarray, np.ndarray, str], np.ndarray]
+"""``predict(images, z, scene, user_type)`` → p(valid), shape (n,), or one row per member, shape (m, n)."""
 Intervention = Callable[[np.ndarray, int, np.random.Generator], np.ndarray]
 
 
@@ -45,9 +51,42 @@ def paired_permutation_test(a: np.ndarray, b: np.ndarray, n_permutations: int,
     return float((1 + (null >= obs - 1e-12).sum()) / (n_permutations + 1))
 
 
+class SurrogateEnsemble:
+    """Mean prediction of several surrogates (e.g. fits of one model with different seeds).
+
+    Args:
+        models: objects with ``predict_proba(images, z, user_type, scene=None) -> array, shape (n,)``.
+    """
+
+    def __init__(self, models: Sequence) -> None:
+        if not models:
+            raise InvalidInputError("a surrogate ensemble needs at least one model")
+        self.models = list(models)
+
+    def predict_members(self, images: np.ndarray, z: np.ndarray, user_type, scene: np.ndarray | None = None
+                        ) -> np.ndarray:
+        """Every member's p(valid); array, shape (n_members, n)."""
+        return np.stack([m.predict_proba(images, z, user_type, scene=scene) for m in self.models])
+
+    def predict_proba(self, images: np.ndarray, z: np.ndarray, user_type, scene: np.ndarray | None = None
+                      ) -> np.ndarray:
+        """The members' mean p(valid); array, shape (n,)."""
+        return self.predict_members(images, z, user_type, scene).mean(0)
+
+
 def scene_means(p: np.ndarray, scene: np.ndarray, n_scenes: int) -> np.ndarray:
-    """Mean of p over the trajectories of each scene; array, shape (n_scenes,)."""
-    return np.bincount(scene, weights=p, minlength=n_scenes) / np.maximum(np.bincount(scene, minlength=n_scenes), 1)
+    """Mean of p over the trajectories of each scene: p shape (n,) → (n_scenes,), or (m, n) → (m, n_scenes)."""
+    count = np.maximum(np.bincount(scene, minlength=n_scenes), 1)
+    p = np.asarray(p, float)
+    if p.ndim == 1:
+        return np.bincount(scene, weights=p, minlength=n_scenes) / count
+    return np.stack([np.bincount(scene, weights=row, minlength=n_scenes) for row in p]) / count
+
+
+def _members(p: np.ndarray) -> np.ndarray:
+    """Predictions as (n_members, ...): a single surrogate's (n,) becomes (1, n)."""
+    p = np.asarray(p, float)
+    return p[None] if p.ndim == 1 else p
 
 
 def type_effects(predict: Predict, images: np.ndarray, z: np.ndarray, scene: np.ndarray,
@@ -58,7 +97,7 @@ def type_effects(predict: Predict, images: np.ndarray, z: np.ndarray, scene: np.
         {"p_valid": {type: float}, "p_values": {a: {b: float}}, "links": {a: {b: bool}}}
     """
     rng = np.random.default_rng(cfg.seed)
-    per = {t: scene_means(predict(images, z, scene, t), scene, len(images)) for t in user_types}
+    per = {t: scene_means(_members(predict(images, z, scene, t)), scene, len(images)).mean(0) for t in user_types}
     out: dict = {"p_valid": {t: float(v.mean()) for t, v in per.items()}, "p_values": {}, "links": {}}
     for a in user_types:
         out["p_values"][a], out["links"][a] = {}, {}
@@ -82,7 +121,8 @@ def symbol_effects(predict: Predict, images: np.ndarray, z: np.ndarray, scene: n
 
     Returns:
         {"p_valid": {type: {"none" | item: float}}, "p_values": {type: {item: float}},
-         "links": {type: {item: bool}}, "effect": {type: {item: float}}}
+         "links": {type: {item: bool}}, "effect": {type: {item: float}},
+         "effect_members": {type: {item: [float] * n_members}}}: the test runs on the members' mean.
     """
     rng = np.random.default_rng(cfg.seed)
     n = len(images)
@@ -90,17 +130,20 @@ def symbol_effects(predict: Predict, images: np.ndarray, z: np.ndarray, scene: n
         o: [np.stack([f(images[i], i, rng) for i in range(n)]) for _ in range(cfg.n_repeats)]
         for o, f in interventions.items()
     }
-    res: dict = {"p_valid": {}, "p_values": {}, "links": {}, "effect": {}}
+    res: dict = {"p_valid": {}, "p_values": {}, "links": {}, "effect": {}, "effect_members": {}}
     for t in user_types:
-        base = scene_means(predict(images, z, scene, t), scene, n)
+        base_m = scene_means(_members(predict(images, z, scene, t)), scene, n)  # (members, scenes)
+        base = base_m.mean(0)
         res["p_valid"][t] = {"none": float(base.mean())}
-        res["p_values"][t], res["links"][t], res["effect"][t] = {}, {}, {}
+        res["p_values"][t], res["links"][t], res["effect"][t], res["effect_members"][t] = {}, {}, {}, {}
         for o, reps in edited.items():
-            do = np.mean([scene_means(predict(im, z, scene, t), scene, n) for im in reps], axis=0)
+            do_m = np.mean([scene_means(_members(predict(im, z, scene, t)), scene, n) for im in reps], axis=0)
+            do = do_m.mean(0)
             p = paired_permutation_test(do, base, cfg.n_permutations, rng)
             eff = float(do.mean() - base.mean())
             res["p_valid"][t][o] = float(do.mean())
             res["p_values"][t][o] = p
             res["effect"][t][o] = eff
+            res["effect_members"][t][o] = [float(v) for v in do_m.mean(1) - base_m.mean(1)]
             res["links"][t][o] = bool(p < cfg.alpha and abs(eff) >= cfg.min_effect)
     return res

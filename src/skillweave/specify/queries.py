@@ -10,19 +10,24 @@ path that keeps clear of every item (measured: no better on the tabletop, so off
 
 The learner proposes control points z_θ (the robot can show the executable Bézier path); the user labels
 them by their own rule; the labelled queries extend the demonstrations (:meth:`SpecificationData.extend`).
-Only symbols (the object detector's output) are used, never the rule.
+Only symbols (the object detector's output) are used, never the rule. :func:`near_item_overlap` audits
+a user's demonstrations for such co-occurrences before (or instead of) asking.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.specify.bezier import bezier_path
 from skillweave.specify.scenes import ITEM_TYPES, Scene, symbol_distance
+
+if TYPE_CHECKING:  # the audit reads any SpecificationData; importing it at run time would pull in torch
+    from skillweave.specify.model import SpecificationData
 
 
 @dataclass(frozen=True)
@@ -113,3 +118,49 @@ def isolating_queries(scenes: Sequence[Scene], rng: np.random.Generator, cfg: Qu
                 out_z += list(z[mate])
                 out_item += [None] * len(mate)
     return Queries(np.array(out_s, int), np.array(out_z, float).reshape(-1, 2), out_item)
+
+
+def near_item_overlap(scenes: Sequence[Scene], data: SpecificationData, near: float = 0.04,
+                      item_types: Sequence[str] = ITEM_TYPES, n_points: int = 120) -> dict:
+    """How the demonstrations near each item type are labelled, and which other item types they also pass.
+
+    A causal link (Eq. 13) from a surrogate trained on these demonstrations is only as good as the data
+    separate the items: if most paths near a plate also pass a glass, a surrogate can blame either.
+
+    Args:
+        scenes: the symbols of every image in ``data`` (``data.scene`` indexes them).
+        data: demonstrations (control points, labels, user types).
+        near: a path "passes" an item within this distance of it (table units).
+
+    Returns:
+        {user_type: {item: {"n": paths near it, "valid": their valid fraction (None if n = 0),
+        "also_near": {other item: fraction of those paths that also pass it (None if n = 0)}}}}
+    """
+    if len(data.images) != len(scenes):
+        raise InvalidInputError(f"need one scene of symbols per image: {len(scenes)} scenes, {len(data.images)} images")
+    if near < 0:
+        raise InvalidInputError(f"near must be a distance >= 0, got {near}")
+    types = sorted(set(data.user_type))
+    hits: dict = {t: {o: [] for o in item_types} for t in types}  # per path near o: (valid, near-other flags)
+    for i, sc in enumerate(scenes):
+        rows = np.flatnonzero(data.scene == i)
+        kinds = [s.type for s in sc.symbols]
+        if not len(rows) or not sc.symbols:
+            continue
+        d = symbol_distance(bezier_path(data.z[rows], sc.start, sc.goal, n_points), sc.symbols).min(axis=1)
+        passes = {o: (d[:, [k for k, q in enumerate(kinds) if q == o]].min(axis=1) <= near)
+                  if o in kinds else np.zeros(len(rows), bool) for o in item_types}
+        for j, r in enumerate(rows):
+            flags = {q: bool(passes[q][j]) for q in item_types}
+            for o in item_types:
+                if flags[o]:
+                    hits[data.user_type[r]][o].append((bool(data.valid[r]), flags))
+    out: dict = {}
+    for t in types:
+        out[t] = {}
+        for o in item_types:
+            h = hits[t][o]
+            out[t][o] = {"n": len(h), "valid": float(np.mean([v for v, _ in h])) if h else None,
+                         "also_near": {q: float(np.mean([f[q] for _, f in h])) if h else None
+                                       for q in item_types if q != o}}
+    return out
