@@ -140,27 +140,24 @@ def near_item_overlap(scenes: Sequence[Scene], data: SpecificationData, near: fl
         raise InvalidInputError(f"need one scene of symbols per image: {len(scenes)} scenes, {len(data.images)} images")
     if near < 0:
         raise InvalidInputError(f"near must be a distance >= 0, got {near}")
-    types = sorted(set(data.user_type))
-    hits: dict = {t: {o: [] for o in item_types} for t in types}  # per path near o: (valid, near-other flags)
+    passes = np.zeros((len(data.z), len(item_types)), bool)  # (paths, item types): passes one within near
     for i, sc in enumerate(scenes):
         rows = np.flatnonzero(data.scene == i)
-        kinds = [s.type for s in sc.symbols]
         if not len(rows) or not sc.symbols:
             continue
         d = symbol_distance(bezier_path(data.z[rows], sc.start, sc.goal, n_points), sc.symbols).min(axis=1)
-        passes = {o: (d[:, [k for k, q in enumerate(kinds) if q == o]].min(axis=1) <= near)
-                  if o in kinds else np.zeros(len(rows), bool) for o in item_types}
-        for j, r in enumerate(rows):
-            flags = {q: bool(passes[q][j]) for q in item_types}
-            for o in item_types:
-                if flags[o]:
-                    hits[data.user_type[r]][o].append((bool(data.valid[r]), flags))
+        kinds = np.array([s.type for s in sc.symbols])
+        for k, o in enumerate(item_types):
+            if (kinds == o).any():
+                passes[rows, k] = d[:, kinds == o].min(axis=1) <= near
+    user_type, valid = np.array(data.user_type), np.asarray(data.valid, bool)
     out: dict = {}
-    for t in types:
+    for t in sorted(set(data.user_type)):
         out[t] = {}
-        for o in item_types:
-            h = hits[t][o]
-            out[t][o] = {"n": len(h), "valid": float(np.mean([v for v, _ in h])) if h else None,
-                         "also_near": {q: float(np.mean([f[q] for _, f in h])) if h else None
-                                       for q in item_types if q != o}}
+        for k, o in enumerate(item_types):
+            sel = (user_type == t) & passes[:, k]
+            n = int(sel.sum())
+            out[t][o] = {"n": n, "valid": float(valid[sel].mean()) if n else None,
+                         "also_near": {q: float(passes[sel, m].mean()) if n else None
+                                       for m, q in enumerate(item_types) if q != o}}
     return out
