@@ -6,7 +6,7 @@ from skillweave.sweep import SweepBackend
 
 def test_tiny_reproduction_writes_every_key(tmp_path):
     cfg = E.Config(seeds=1, per_scene=(1, 2), variants=("classifier", "irl"), n_train_scenes=2, n_test_scenes=2,
-                   model_steps=5, causal_z_per_scene=4, causal_permutations=50, interp_scenes=1,
+                   model_steps=5, causal_steps=5, causal_z_per_scene=4, causal_permutations=50, interp_scenes=1,
                    interp_weights=(0.0, 1.0), rules_examples=(3,), edit_steps=3)
     E.run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "specifications.json").read_text())
@@ -48,7 +48,7 @@ def test_quick_keeps_target_counts_and_counts_are_independent():
 def test_links_over_seeds_tiny(tmp_path):
     from skillweave.experiments import specification_links as L
 
-    base = E.Config(seeds=1, n_train_scenes=2, n_test_scenes=2, model_steps=3, causal_z_per_scene=4,
+    base = E.Config(seeds=1, n_train_scenes=2, n_test_scenes=2, model_steps=3, causal_steps=3, causal_z_per_scene=4,
                     causal_permutations=50, causal_fits=1)
     res = L.run(L.Config(seeds=2, base=base), tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "specification-links.json").read_text())
@@ -58,3 +58,17 @@ def test_links_over_seeds_tiny(tmp_path):
         assert all(0 <= rate[t][o] <= 1 for t in E.TYPES for o in E.ITEMS)
     n, frac = res["per_seed"][0]["near_item_valid"]["normal"]["glass"]
     assert frac is None or (n > 0 and frac == 0.0)  # a path near a glass is never valid for a normal user
+
+
+def test_surrogate_fits_train_causal_steps_and_reuse_only_a_matching_first_fit():
+    from skillweave.specify.model import SpecificationModel
+
+    cfg = E.Config(n_train_scenes=2, n_test_scenes=1, model_steps=2, causal_steps=3, causal_fits=2)
+    train, _ = E.tabletop_data(1000, cfg)
+    first = SpecificationModel(E.model_config(0, "full", cfg)).fit(train.all())
+    ens = E.fit_surrogate(train.all(), cfg, first=first)
+    # the main model trained model_steps: Table 4's surrogate refits every member with causal_steps
+    assert [m.cfg.steps for m in ens.models] == [3, 3] and all(m is not first for m in ens.models)
+    assert [m.cfg.seed for m in ens.models] == [0, 100]
+    cfg.causal_steps = 2
+    assert E.fit_surrogate(train.all(), cfg, first=first).models[0] is first

@@ -14,8 +14,9 @@ Sections (each a key of the results JSON):
 
 from __future__ import annotations
 
+import functools
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +49,7 @@ class Config:
     causal_z_per_scene: int = 32
     causal_permutations: int = 5000
     causal_fits: int = 3  # Table 4's surrogate: mean prediction of this many fits of the main model (seeds differ)
+    causal_steps: int = 1200  # ... each trained this many steps (the main model: model_steps); docs/specify.md round 8
     query_per_item: int = 2  # isolating queries per item type and training scene
     interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     interp_scenes: int = 10
@@ -57,8 +59,9 @@ class Config:
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    # quick: 6 of the 9 counts; each count's fit is seeded on its own, so they equal those of a 9-count quick sweep
-    cfg = Config(seeds=2, per_scene=(1, 2, 3, 5, 7, 9), n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
+    # quick: 4 of the 9 counts (6 until round 8, when Table 4's longer surrogate fits needed the time); each
+    # count's fit is seeded on its own, so they equal those of a 9-count quick sweep
+    cfg = Config(seeds=2, per_scene=(1, 2, 5, 9), n_test_scenes=8, causal_z_per_scene=24, interp_scenes=5,
                  causal_permutations=2000, rules_examples=(2, 10, 40)) if quick else Config()
     if seeds is not None:
         cfg.seeds = seeds
@@ -67,13 +70,17 @@ def make_config(quick: bool, seeds: int | None) -> Config:
 
 # --- data ---------------------------------------------------------------------------------------------------
 def tabletop_data(seed: int, cfg: Config):
-    """Training and novel-item test splits of data randomisation ``seed`` (§4.7.1 sizes from ``cfg``)."""
+    """Training and novel-item test splits of data randomisation ``seed`` (§4.7.1 sizes from ``cfg``); shared,
+    so read-only."""
+    return _tabletop_data(seed, cfg.n_train_scenes, cfg.n_test_scenes, cfg.n_traj)
+
+
+@functools.lru_cache(maxsize=12)  # a worker process runs several Fig 28 cells of one data seed (4 s each to make)
+def _tabletop_data(seed: int, n_train: int, n_test: int, n_traj: int):
     from skillweave.specify.tabletop import make_split
 
     rng = np.random.default_rng(seed)
-    train = make_split(rng, cfg.n_train_scenes, cfg.n_traj, "train")
-    test = make_split(rng, cfg.n_test_scenes, cfg.n_traj, "novel")
-    return train, test
+    return make_split(rng, n_train, n_traj, "train"), make_split(rng, n_test, n_traj, "novel")
 
 
 def model_config(seed: int, variant: str, cfg: Config):
@@ -449,13 +456,15 @@ def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
 
 def fit_surrogate(data, cfg: Config, first=None):
     """Table 4's surrogate, a :class:`~skillweave.specify.causal.SurrogateEnsemble` of ``cfg.causal_fits`` fits
-    of the full model on ``data`` (model seeds ``cfg.seed`` + 100 k); ``first``: the k = 0 fit, if already made."""
+    of the full model on ``data`` (model seeds ``cfg.seed`` + 100 k, ``cfg.causal_steps`` steps each);
+    ``first``: the k = 0 fit, if already made with those steps."""
     from skillweave.specify.causal import SurrogateEnsemble
     from skillweave.specify.model import SpecificationModel
 
-    fits = [] if first is None else [first]
-    fits += [SpecificationModel(model_config(cfg.seed + 100 * k, "full", cfg)).fit(data)
-             for k in range(len(fits), cfg.causal_fits)]
+    fits = [] if first is None or cfg.causal_steps != cfg.model_steps else [first]
+    configs = [replace(model_config(cfg.seed + 100 * k, "full", cfg), steps=cfg.causal_steps)
+               for k in range(len(fits), cfg.causal_fits)]
+    fits += [SpecificationModel(c).fit(data) for c in configs]
     return SurrogateEnsemble(fits)
 
 
@@ -553,9 +562,12 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     data_seeds = [1000 + s for s in range(config.seeds)]
     cells = [{"kind": "main", "config": config, "out_dir": str(out_dir)},
              {"kind": "rules", "config": config, "out_dir": str(out_dir)}]
-    # the seconds-long IRL cells last, so they fill the pool's tail instead of a network fit
-    order = sorted(config.variants, key=lambda v: v == "irl")
-    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for v in order for s in data_seeds]
+    # a data seed's network cells next to each other, so a worker often reuses the seed's data (made once per
+    # process); the seconds-long IRL cells last, so they fill the pool's tail instead of a network fit
+    nets = [v for v in config.variants if v != "irl"]
+    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for s in data_seeds for v in nets]
+    cells += [{"kind": "accuracy", "seed": s, "variant": "irl", "cfg": config} for s in data_seeds
+              if "irl" in config.variants]
     main, rules, *cell_out = run_cells(_cell, cells, backend, desc="specifications")
     durations["all_cells_wall"] = time.perf_counter() - t0
     acc: dict = {}

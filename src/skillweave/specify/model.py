@@ -555,15 +555,18 @@ class SpecificationModel:
         if len(scene) != len(z) or scene.max() >= len(x):
             raise InvalidInputError("scene must give one valid image index per control point")
         s = torch.as_tensor(self.type_vector(user_type), dtype=torch.float32).expand(len(z), -1)
+        med = x.flatten(2).median(-1).values  # once: a mirror permutes pixels, so keeps every image's median
         if not self.cfg.mirror_predict:
-            return self._proba(x, z, s, scene)
+            return self._proba(x, z, s, scene, med)
         self._check_mirrors("mirror_predict")
         # the mean over the table's start/goal-preserving mirrors, the symmetries `augment` trains on
-        return np.mean([self._proba(xv, zv, s, scene) for xv, zv in mirror_views(x, z)], axis=0)
+        return np.mean([self._proba(xv, zv, s, scene, med) for xv, zv in mirror_views(x, z)], axis=0)
 
-    def _proba(self, x: torch.Tensor, z: np.ndarray, s: torch.Tensor, scene: np.ndarray) -> np.ndarray:
-        """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,)."""
-        zi, _, maps = self.net.encode_maps(x)
+    def _proba(self, x: torch.Tensor, z: np.ndarray, s: torch.Tensor, scene: np.ndarray,
+               median: torch.Tensor | None = None) -> np.ndarray:
+        """C_s for images x (B, 3, H, W), control points z (n, 2), types s (n, n_types), scene (n,) → (n,);
+        ``median``: the images' per-channel median colours (B, 3), if known."""
+        zi, _, maps = self.net.encode_maps(x, median)
         zn, out = self._norm_z(z), []
         for i in range(0, len(z), 256):  # chunks bound the per-row copies of the maps that path_pool samples
             r = slice(i, i + 256)
