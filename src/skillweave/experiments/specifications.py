@@ -461,7 +461,7 @@ def fit_surrogate(data, cfg: Config, first=None):
     from skillweave.specify.causal import SurrogateEnsemble
     from skillweave.specify.model import SpecificationModel
 
-    fits = [] if first is None or cfg.causal_steps != cfg.model_steps else [first]
+    fits = [first] if first is not None and first.cfg.steps == cfg.causal_steps else []
     configs = [replace(model_config(cfg.seed + 100 * k, "full", cfg), steps=cfg.causal_steps)
                for k in range(len(fits), cfg.causal_fits)]
     fits += [SpecificationModel(c).fit(data) for c in configs]
