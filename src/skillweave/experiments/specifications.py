@@ -564,10 +564,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
              {"kind": "rules", "config": config, "out_dir": str(out_dir)}]
     # a data seed's network cells next to each other, so a worker often reuses the seed's data (made once per
     # process); the seconds-long IRL cells last, so they fill the pool's tail instead of a network fit
-    nets = [v for v in config.variants if v != "irl"]
-    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config} for s in data_seeds for v in nets]
-    cells += [{"kind": "accuracy", "seed": s, "variant": "irl", "cfg": config} for s in data_seeds
-              if "irl" in config.variants]
+    groups = ([v for v in config.variants if v != "irl"], [v for v in config.variants if v == "irl"])
+    cells += [{"kind": "accuracy", "seed": s, "variant": v, "cfg": config}
+              for group in groups for s in data_seeds for v in group]
     main, rules, *cell_out = run_cells(_cell, cells, backend, desc="specifications")
     durations["all_cells_wall"] = time.perf_counter() - t0
     acc: dict = {}

@@ -78,9 +78,8 @@ def scene_means(p: np.ndarray, scene: np.ndarray, n_scenes: int) -> np.ndarray:
     """Mean of p over the trajectories of each scene: p shape (n,) → (n_scenes,), or (m, n) → (m, n_scenes)."""
     count = np.maximum(np.bincount(scene, minlength=n_scenes), 1)
     p = np.asarray(p, float)
-    if p.ndim == 1:
-        return np.bincount(scene, weights=p, minlength=n_scenes) / count
-    return np.stack([np.bincount(scene, weights=row, minlength=n_scenes) for row in p]) / count
+    out = np.stack([np.bincount(scene, weights=row, minlength=n_scenes) for row in _members(p)]) / count
+    return out[0] if p.ndim == 1 else out
 
 
 def _members(p: np.ndarray) -> np.ndarray:
