@@ -6,13 +6,25 @@ At each decision every skill whose initiation set holds is rolled forward n step
 model (S samples), the predicted states are scored by the goal scorer in one batched call, and the skill
 with the highest expected score runs in the environment until its termination β_ω fires (or a step cap).
 Lookahead is for prediction; execution runs the chosen skill to its own end.
+
+**One meaning of horizon.** ``ComposerConfig.horizon`` is the n of D^n: a step model (``MLPDynamics``)
+is rolled n steps of its skill; an outcome model (``MLPOutcomeModel``, ``RetrievalModel``) predicts where
+the *activation* ends, whatever its length, and returns n-step paths ending there, so either kind is
+scored on its last state. ``ComposerConfig.lookahead`` is a different thing: the number of *skills*
+looked ahead. With lookahead L > 1 the value of a skill is the expected best value of the states its
+activation ends in, recursively over L skills (Eq. 10 is L = 1): V_0(s) = G(s),
+V_j(s) = max(G(s), max_ω' E[V_{j-1}(end_ω'(s))]) over the skills applicable at s (an
+:class:`~skillweave.dynamics.initiation.InitiationModel` on planning states, when given) other than the
+one that just ran. A choice whose consequences show two skills later (a grasp that dooms the insert) is
+then scored by those consequences.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -20,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from skillweave.compose.trace import DecisionRecord, Outcome, Trace
-from skillweave.core.interfaces import BatchableDynamics, GoalScorer, StateEncoder
+from skillweave.core.interfaces import BatchableDynamics, GoalScorer, OutcomeStatus, StateEncoder
 from skillweave.core.skill import Skill, SkillStatus, _as_space_sample
 from skillweave.core.validation import InvalidInputError, SkillSpaceError
 
@@ -47,6 +59,15 @@ class ComposerConfig:
         fault_backoff: after the j-th fault of the same skill in an episode it sits out
             ``fault_cooldown * fault_backoff ** (j - 1)`` decisions (1.0: a constant cooldown), so a skill
             that keeps failing is tried less and less often without being banned for good.
+        lookahead: L, skills looked ahead (1: greedy Eq. 10; see the module docstring).
+        lookahead_samples: samples per skill at every level below the first (the first uses n_samples).
+        stall_cooldown: after an activation that raised the goal score by no more than ``stall_tolerance``,
+            the skill sits out this many decisions (``None``: never), so a skill that stopped making progress
+            is not re-selected indefinitely.
+        stall_tolerance: the least rise of G over an activation that counts as progress.
+        inference_threads: torch/BLAS threads while deciding (``None``: leave them). One thread keeps a
+            decision's latency independent of other load on the machine (measured in
+            ``benchmarks/bench_composer.py``).
     """
 
     horizon: int = 10
@@ -57,8 +78,16 @@ class ComposerConfig:
     tie_tolerance: float = 1e-9
     fault_cooldown: int | None = 1
     fault_backoff: float = 1.0
+    lookahead: int = 1
+    lookahead_samples: int = 4
+    stall_cooldown: int | None = None
+    stall_tolerance: float = 0.0
+    inference_threads: int | None = 1
 
     def __post_init__(self) -> None:
+        if self.lookahead < 1 or self.lookahead_samples < 1:
+            raise ValueError(f"ComposerConfig.lookahead and lookahead_samples must be >= 1, got "
+                             f"{self.lookahead}, {self.lookahead_samples}")
         if self.fault_backoff < 1.0:
             raise ValueError(f"ComposerConfig.fault_backoff must be >= 1, got {self.fault_backoff}")
         for name in ("horizon", "n_samples", "max_activations", "max_steps_per_activation"):
@@ -78,6 +107,9 @@ class Decision:
     applicable: dict[str, bool]
     errors: dict[str, str] = field(default_factory=dict)
     state: np.ndarray | None = None
+    greedy_scores: dict[str, float | None] = field(default_factory=dict)  # E[G(end)] when lookahead > 1
+    failure: dict[str, float] = field(default_factory=dict)  # predicted P(failure), outcome models only
+    seconds: float = 0.0
 
 
 class Composer:
@@ -88,6 +120,9 @@ class Composer:
         scorer: the goal scorer G over planning states.
         encoder: maps environment observations to planning states.
         config: see :class:`ComposerConfig`.
+        initiation: initiation sets on planning states for the levels of a lookahead below the first (an
+            :class:`~skillweave.dynamics.initiation.InitiationModel`: ``applicable(states, names)``);
+            ``None``: every skill counts as applicable there.
     """
 
     def __init__(
@@ -96,6 +131,7 @@ class Composer:
         scorer: GoalScorer,
         encoder: StateEncoder,
         config: ComposerConfig | None = None,
+        initiation: Any | None = None,
     ) -> None:
         if not skills:
             raise InvalidInputError("a composer needs at least one skill")
@@ -114,6 +150,7 @@ class Composer:
         self.scorer = scorer
         self.encoder = encoder
         self.config = config or ComposerConfig()
+        self.initiation = initiation
 
     # -- validation -------------------------------------------------------------------------------------
     def check_skills(self, observation: Any) -> None:
@@ -149,7 +186,14 @@ class Composer:
         rng: np.random.Generator,
         exclude: set[str] | frozenset[str] = frozenset(),
     ) -> Decision:
-        """Score every applicable skill's n-step future and pick the argmax (Eq. 10)."""
+        """Score every applicable skill's n-step future and pick the argmax (Eq. 10, or its lookahead)."""
+        t0 = time.perf_counter()
+        with inference_threads(self.config.inference_threads):
+            dec = self._decide(observation, rng, exclude)
+        dec.seconds = time.perf_counter() - t0
+        return dec
+
+    def _decide(self, observation: Any, rng: np.random.Generator, exclude: set[str] | frozenset[str]) -> Decision:
         cfg = self.config
         state = self.encode(observation)
         applicable: dict[str, bool] = {}
@@ -177,8 +221,100 @@ class Composer:
                     errors[n] = "goal scorer returned NaN for its predicted states"
                     continue
                 scores[n] = float(row.mean())
+        failure = self._failure(active, state)
+        greedy: dict[str, float | None] = {}
+        if cfg.lookahead > 1 and predicted:
+            greedy = dict(scores)
+            names = [n for n in predicted if scores[n] is not None]
+            by_name = {s.name: s for s in self.skills}
+            ends = np.stack([predicted[n][:, -1, :] for n in names])  # (A, S, d)
+            last = np.array([self.skills.index(by_name[n]) for n in names])
+            usable = [s for s in self.skills if s.name not in exclude]
+            vals = self._value(ends.reshape(-1, ends.shape[-1]), np.repeat(last, cfg.n_samples), usable,
+                               cfg.lookahead - 1, rng)
+            for n, row in zip(names, vals.reshape(len(names), cfg.n_samples)):
+                scores[n] = float(row.mean())
         chosen = self._argmax(scores)
-        return Decision(chosen, scores, predicted, applicable, errors, state)
+        return Decision(chosen, scores, predicted, applicable, errors, state, greedy, failure)
+
+    def _failure(self, active: list[Skill], state: np.ndarray) -> dict[str, float]:
+        out = {}
+        for s in active:
+            fn = getattr(s.dynamics, "status_probs", None)
+            if fn is not None:
+                try:
+                    out[s.name] = float(fn(state[None])[0, int(OutcomeStatus.FAILURE)])
+                except Exception as e:  # a diagnostic only: never let it stop a decision
+                    log.debug("status_probs of %s failed: %s", s.name, e)
+        return out
+
+    def _value(self, states: np.ndarray, last: np.ndarray, skills: list[Skill], depth: int,
+               rng: np.random.Generator) -> np.ndarray:
+        """V_depth of planning states (N, d), each just reached by skill index ``last`` (N,) → (N,).
+
+        V_0 = G; V_j(s) = max(G(s), max over applicable skills ω ≠ last of mean_S V_{j-1}(end_ω(s))).
+        All skills and samples of one level are predicted and scored in batched calls.
+        """
+        g = np.asarray(self.scorer.score(states), np.float64).reshape(-1)
+        g = np.where(np.isfinite(g), g, -np.inf)
+        if depth == 0 or not skills:
+            return g
+        s2 = self.config.lookahead_samples
+        names = [s.name for s in skills]
+        ok = np.ones((len(states), len(skills)), bool)
+        if self.initiation is not None:
+            ok = np.asarray(self.initiation.applicable(states, names), bool)
+        idx = np.array([self.skills.index(s) for s in skills])
+        ok &= idx[None, :] != last[:, None]
+        ends = self._sample_ends(skills, states, s2, rng)  # name -> (N, s2, d) or missing
+        best = g.copy()
+        cand, rows, cols = [], [], []
+        for j, s in enumerate(skills):
+            if s.name not in ends:
+                continue
+            r = np.flatnonzero(ok[:, j])
+            if len(r):
+                cand.append(ends[s.name][r].reshape(-1, states.shape[1]))
+                rows.append(r)
+                cols.append(np.full(len(r) * s2, idx[j]))
+        if not cand:
+            return best
+        sub = self._value(np.concatenate(cand), np.concatenate(cols), skills, depth - 1, rng)
+        o = 0
+        for r in rows:
+            v = sub[o : o + len(r) * s2].reshape(len(r), s2).mean(1)
+            o += len(r) * s2
+            best[r] = np.maximum(best[r], v)
+        return best
+
+    def _sample_ends(self, skills: list[Skill], states: np.ndarray, n: int,
+                     rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """Where each skill's activation ends from every state: name -> (N, n, d). A failed activation ends
+        where the failure left the world, so its value is that state's (the skill is not re-run there)."""
+        out: dict[str, np.ndarray] = {}
+        groups: dict[Any, list[Skill]] = defaultdict(list)
+        for s in skills:
+            many = getattr(type(s.dynamics), "sample_outcome_many", None)
+            if many is not None and isinstance(s.dynamics, BatchableDynamics):
+                groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
+            else:
+                groups[id(s)].append(s)
+        for members in groups.values():
+            try:
+                dyn = members[0].dynamics
+                if hasattr(type(dyn), "sample_outcome_many") and len(members) > 1:
+                    res = type(dyn).sample_outcome_many([m.dynamics for m in members], states, n, rng)
+                    ends = [r.end for r in res]
+                elif hasattr(dyn, "sample_outcome"):
+                    ends = [dyn.sample_outcome(states, n, rng).end]
+                else:
+                    ends = [np.asarray(dyn.sample(states, self.config.horizon, n, rng))[:, :, -1]]
+                for m, e in zip(members, ends):
+                    if np.isfinite(e).all():
+                        out[m.name] = np.asarray(e, np.float64)
+            except Exception as e:  # a model that fails inside the lookahead only loses that branch
+                log.debug("lookahead sampling failed for %s: %s", [m.name for m in members], e)
+        return out
 
     def _predict(
         self, active: list[Skill], state: np.ndarray, rng: np.random.Generator, errors: dict[str, str]
@@ -235,8 +371,18 @@ class Composer:
         return None  # unreachable
 
     # -- execution --------------------------------------------------------------------------------------
-    def run(self, env: gym.Env, seed: int | None = None, options: dict[str, Any] | None = None) -> Trace:
-        """Compose skills in ``env`` from a reset until the goal, a failure, or the activation budget."""
+    def run(
+        self,
+        env: gym.Env,
+        seed: int | None = None,
+        options: dict[str, Any] | None = None,
+        observer: Callable[[Decision, gym.Env, Any, int], None] | None = None,
+    ) -> Trace:
+        """Compose skills in ``env`` from a reset until the goal, a failure, or the activation budget.
+
+        ``observer(decision, env, observation, k)`` is called after every decision, before the chosen skill
+        runs (the selection diagnostic probes true futures there); it must leave ``env`` as it found it.
+        """
         cfg = self.config
         rng = np.random.default_rng(seed)
         obs, _ = env.reset(seed=seed, options=options)
@@ -257,8 +403,13 @@ class Composer:
                 predicted_std={n: p[:, -1, :].std(axis=0).tolist() for n, p in dec.predicted.items()},
                 chosen=dec.chosen,
                 errors=dec.errors,
+                greedy_scores=dec.greedy_scores,
+                predicted_failure=dec.failure,
+                decide_ms=1000.0 * dec.seconds,
             )
             trace.decisions.append(record)
+            if observer is not None and dec.chosen is not None:
+                observer(dec, env, obs, k)
             for n in list(cooldown):
                 cooldown[n] -= 1
             if dec.chosen is None:
@@ -274,13 +425,20 @@ class Composer:
                 skill, env, obs, rng, cfg.max_steps_per_activation
             )
             res = skill.result()
+            after = self.encode(obs)
             record.outcome = Outcome(
                 status=res.status.value,
                 steps=res.steps,
-                state_after=self.encode(obs).tolist(),
+                state_after=after.tolist(),
                 reward=reward,
                 message=res.message,
             )
+            if cfg.stall_cooldown is not None and res.status is not SkillStatus.RUNNING:
+                with inference_threads(cfg.inference_threads):
+                    g0, g1 = np.asarray(self.scorer.score(np.stack([dec.state, after])), np.float64).reshape(-1)
+                record.outcome.score_after = float(g1)
+                if g1 - g0 <= cfg.stall_tolerance:
+                    cooldown[skill.name] = max(cooldown.get(skill.name, 0), cfg.stall_cooldown)
             if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
                 trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
                                      "message": res.message})
@@ -300,6 +458,33 @@ class Composer:
                 return trace
         trace.stop_reason = "activation budget spent"
         return trace
+
+
+class inference_threads:
+    """Within the block torch (if imported) uses ``n`` threads; ``None`` leaves them as they are. (NumPy's
+    small matmuls in the models run single-threaded anyway.)"""
+
+    def __init__(self, n: int | None) -> None:
+        self.n = n
+        self._torch: int | None = None
+        self._pool: Any = None
+
+    def __enter__(self) -> None:
+        if self.n is None:
+            return
+        import sys
+
+        torch = sys.modules.get("torch")
+        if torch is not None and torch.get_num_threads() != self.n:
+            self._torch = torch.get_num_threads()
+            torch.set_num_threads(self.n)
+
+    def __exit__(self, *_: Any) -> None:
+        if self._torch is not None:
+            import sys
+
+            sys.modules["torch"].set_num_threads(self._torch)
+            self._torch = None
 
 
 def run_activation(

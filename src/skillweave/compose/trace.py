@@ -40,6 +40,9 @@ class DecisionRecord:
     chosen: str | None
     errors: dict[str, str] = field(default_factory=dict)
     outcome: Outcome | None = None
+    greedy_scores: dict[str, float | None] = field(default_factory=dict)  # E[G(end)] beside a lookahead's values
+    predicted_failure: dict[str, float] = field(default_factory=dict)  # outcome models' P(failure)
+    decide_ms: float = 0.0
 
 
 @dataclass

@@ -7,8 +7,9 @@ joint-state vector, or the random walk's position).
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -108,3 +109,80 @@ class KeyEncoder:
             keys = list(observation) if isinstance(observation, dict) else type(observation).__name__
             raise KeyError(f"KeyEncoder expected a dict observation with key {self.key!r}, got {keys}")
         return np.atleast_1d(np.asarray(observation[self.key], dtype=np.float64)).reshape(-1)
+
+
+class OutcomeStatus(enum.IntEnum):
+    """How an activation ends, as an outcome model predicts it (codes stored in arrays)."""
+
+    SUCCESS = 0  # the skill's own termination fired
+    FAILURE = 1  # the skill failed (raised, declared failure, or a shield stopped it)
+    TIMEOUT = 2  # the step cap ended it
+
+
+@dataclass(frozen=True)
+class StateSpec:
+    """Which planning-state dimensions are discrete, so models predict them as such.
+
+    Args:
+        dim: d.
+        binary: indices of dimensions holding 0/1 flags (predicted as Bernoulli variables).
+        categorical: index → number of classes; those dimensions hold integer codes 0..n-1.
+        Every other dimension is continuous.
+    """
+
+    dim: int
+    binary: tuple[int, ...] = ()
+    categorical: dict[int, int] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.dim < 1:
+            raise ValueError(f"StateSpec.dim must be >= 1, got {self.dim}")
+        seen = list(self.binary) + list(self.categorical)
+        if len(set(seen)) != len(seen):
+            raise ValueError(f"StateSpec: a dimension is declared twice in binary/categorical: {sorted(seen)}")
+        bad = [i for i in seen if not 0 <= i < self.dim]
+        if bad:
+            raise ValueError(f"StateSpec: dimensions {bad} are outside 0..{self.dim - 1}")
+        small = {i: n for i, n in self.categorical.items() if n < 2}
+        if small:
+            raise ValueError(f"StateSpec: categorical dimensions need >= 2 classes, got {small}")
+
+    @property
+    def continuous(self) -> tuple[int, ...]:
+        """Indices of the continuous dimensions."""
+        discrete = set(self.binary) | set(self.categorical)
+        return tuple(i for i in range(self.dim) if i not in discrete)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"dim": self.dim, "binary": list(self.binary),
+                "categorical": {str(k): v for k, v in self.categorical.items()}}
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> StateSpec:
+        return cls(int(d["dim"]), tuple(int(i) for i in d.get("binary", ())),
+                   {int(k): int(v) for k, v in d.get("categorical", {}).items()})
+
+
+@dataclass
+class OutcomeSample:
+    """Sampled ends of activations: ``end`` (B, S, d), ``status`` (B, S) :class:`OutcomeStatus` codes,
+    ``duration`` (B, S) steps."""
+
+    end: np.ndarray
+    status: np.ndarray
+    duration: np.ndarray
+
+
+@runtime_checkable
+class OutcomeModel(Dynamics, Protocol):
+    """A multi-time option model: from where a skill starts, the joint distribution of where its activation
+    ends, how it ends and how long it takes.
+
+    ``sample(states, n_steps, ...)`` (the :class:`Dynamics` contract) returns paths whose last entry is the
+    sampled end state, so the composer can score any outcome model like a step model; ``sample_outcome``
+    adds the status and duration that the lookahead and the diagnostics read.
+    """
+
+    def sample_outcome(self, states: np.ndarray, n_samples: int, rng: np.random.Generator) -> OutcomeSample:
+        """states (B, d) → :class:`OutcomeSample` with S = ``n_samples`` draws per state."""
+        ...
