@@ -46,6 +46,10 @@ def test_run_reaches_goal_and_traces_every_decision(tmp_path):
 def test_same_seed_same_trace():
     a = rw_composer(n_samples=4).run(RandomWalkEnv(19), seed=11)
     b = rw_composer(n_samples=4).run(RandomWalkEnv(19), seed=11)
+    for t in (a, b):  # wall-clock decision times are the one thing allowed to differ
+        assert all(d.decide_ms > 0 for d in t.decisions)
+        for d in t.decisions:
+            d.decide_ms = 0.0
     assert a.to_json() == b.to_json()
 
 

@@ -36,7 +36,8 @@ from skillweave.networks.checkpoint import load_model, save_model
 from skillweave.networks.training import TrainReport, train_minibatch
 
 N_STATUS = 3
-LOG_STD_MIN, LOG_STD_MAX = -4.0, 2.0  # σ ≥ 0.018 (units of the deltas' std; log steps): near-deterministic targets keep finite gradients
+# σ ≥ 0.018 (in units of the deltas' std, or of log steps): near-deterministic targets keep finite gradients
+LOG_STD_MIN, LOG_STD_MAX = -4.0, 2.0
 
 
 @dataclass(frozen=True)
