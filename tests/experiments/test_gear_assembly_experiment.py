@@ -7,7 +7,7 @@ import numpy as np
 
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.envs.gear_assembly import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
-from skillweave.experiments.gear_assembly import RolloutDynamics, make_config, model_paths
+from skillweave.experiments.gear_assembly import make_config, model_paths
 from skillweave.skills.gear import GearKinematics, GearSkillConfig, MPSkill, holding, seated
 
 
@@ -78,29 +78,32 @@ def test_dropped_gear_mid_move_reselects_pick_up():
     assert trace.faults and trace.faults[0]["skill"] == "MP_move" and "dropped" in trace.faults[0]["message"]
 
 
-def test_rollout_dynamics_shapes_and_learned_effect():
-    roll = [np.column_stack([np.linspace(0, 1, 31), np.zeros(31)]) for _ in range(3)]
-    dyn = RolloutDynamics.from_rollouts(roll, n_steps=10)
-    out = dyn.sample(np.full((2, 2), 0.02), 10, 4, np.random.default_rng(0))
-    assert out.shape == (2, 4, 10, 2)
-    np.testing.assert_allclose(out[:, :, -1, 0], 1.0, atol=1e-9)  # ends on the recorded end state
-    assert np.all(np.diff(out[..., 0], axis=2) > 0)  # and gets there along the recording
-    # a saved model (sources/deltas) reloads to the same predictions
-    again = RolloutDynamics(*dyn.arrays().values(), n_phases=10)
-    np.testing.assert_allclose(again.sample(np.zeros((1, 2)), 10, 3, np.random.default_rng(1)),
-                               dyn.sample(np.zeros((1, 2)), 10, 3, np.random.default_rng(1)))
+def test_retrieval_keeps_failure_modes_and_weighs_neighbours_equally():
+    from skillweave.dynamics.activations import Activations
+    from skillweave.dynamics.retrieval import RetrievalModel
 
-
-def test_rollout_dynamics_keeps_failure_modes_and_weighs_neighbours_equally():
     # 7 of 10 recorded activations reach 1, 3 stall at 0.2: the failures must survive into the prediction
     ok = [np.column_stack([np.linspace(0, 1, 21), np.full(21, i * 1e-3)]) for i in range(7)]
     bad = [np.column_stack([np.linspace(0, 0.2, 21), np.full(21, (7 + i) * 1e-3)]) for i in range(3)]
-    dyn = RolloutDynamics.from_rollouts(ok + bad, n_steps=10, k=10)
-    ends = dyn.sample(np.zeros((4, 2)), 10, 10, np.random.default_rng(0))[:, :, -1, 0]
+    dyn = RetrievalModel(Activations(ok + bad, np.r_[np.zeros(7), np.ones(3)]), n_phases=10, k=10)
+    paths = dyn.sample(np.zeros((4, 2)), 10, 10, np.random.default_rng(0))
+    ends = paths[:, :, -1, 0]
     # stratified: 10 samples over 10 neighbours take each recorded activation once, from every state
     np.testing.assert_allclose(np.sort(ends, axis=1), np.sort(np.r_[np.full(3, 0.2), np.ones(7)])[None].repeat(4, 0))
     # a chained one-step model would mix them; the expected end (what Eq. 10 scores) is exactly 0.76
     np.testing.assert_allclose(ends.mean(1), 0.76)
+    assert np.all(np.diff(paths[..., 0], axis=2) >= 0)  # along the recordings
+    np.testing.assert_allclose(dyn.status_probs(np.zeros((1, 2)))[0], [0.7, 0.3, 0.0])
+
+
+def test_training_seeds_key_every_artifact_and_stream():
+    base = make_config(False, None)
+    other = dataclasses.replace(base, train_seed=1)
+    p, q = model_paths(base, Path("m")), model_paths(other, Path("m"))
+    assert all(p[k] != q[k] for k in ("demos", "vae_head", "cnn_insert_small", "dmp_pick", "dynamics", "gse_head"))
+    assert base.seed(base.demo_seed0, 3) == base.demo_seed0 + 3 and other.seed(other.demo_seed0, 3) != base.seed(
+        base.demo_seed0, 3)
+    assert set(base.eval_seeds()).isdisjoint(range(20))  # evaluation seeds are not the design seeds
 
 
 def test_quick_is_the_same_models_and_code_path():

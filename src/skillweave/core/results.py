@@ -76,3 +76,14 @@ def write_results(out_dir: str | Path, name: str, results: dict[str, Any], **met
 def read_results(path: str | Path) -> dict[str, Any]:
     """Load a results JSON written by :func:`write_results`."""
     return json.loads(Path(path).read_text())
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval of a success rate (Wilson 1927); (nan, nan) for n = 0."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = successes / n
+    den = 1 + z**2 / n
+    centre = (p + z**2 / (2 * n)) / den
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))

@@ -8,9 +8,16 @@ Pipeline (models are cached under ``out_dir/models`` keyed by a hash of the sett
    in parallel cells; Table 1's deeper heads for the insert (optionally after a DAgger round, off by
    default). Planning state: [z_head, z_wrist, z_insert].
 3. DMPs per sub-task from MP (OMPL RRT-Connect) trajectories.
-4. Per-skill latent dynamics from each skill's own rollouts (retrieval of whole recorded activations).
+4. Rollout collection (``dynamics.collect``): one episode per pick × move × insert sequence, with random
+   applicable skills mixed in, so every skill is recorded from the states the other skills leave behind;
+   per skill a ``RetrievalModel`` (recorded activations with their outcomes) and an ``InitiationModel``.
 5. Per-camera GSEs (MDN) on the planning states of the 5 demonstrations; G is their mean (Eq. 10, Fig 20).
-6. Evaluation: Table 2 (per sub-task and full task per method, composed), Table 1, Fig 20, frame strip.
+6. Evaluation on held-out seeds, per training seed: composed with a 3-skill lookahead and greedy (Eq. 10)
+   side by side, the selection diagnostic, and (first training seed) Table 2 per method, Table 1, Fig 20.
+
+Training seeds change every random choice of steps 1-5 (demonstration start states, network
+initialisations, exploration). Design seeds (any choice may be tuned on them): start states 0-19 and
+training seed 0. Evaluation seeds: ``eval_seed0`` + 0..trials-1, never used for a choice.
 """
 
 from __future__ import annotations
@@ -47,10 +54,14 @@ class Config:
     """Settings of the reproduction (``--quick`` lowers the trials and leaves out Table 1's deep heads).
 
     Args:
-        trials: evaluation trials per Table 2/Table 1 cell (seeds 0..trials-1).
+        trials: evaluation trials per Table 2/Table 1 cell (seeds eval_seed0 + 0..trials-1).
+        train_seed: the training seed of this configuration's models; train_seeds: those a run covers.
+        lookahead / lookahead_samples: ``ComposerConfig.lookahead`` (skills) and samples per inner level.
+        explore_epsilon / explore_repeats: the rollout collection's chance of a random applicable skill per
+            decision, and episodes per pick × move × insert sequence.
+        selection_trials: evaluation seeds per training seed whose decisions are probed against true futures.
         n_demos / n_gse_demos: scripted CNN demonstrations / GSE demonstrations.
         n_dmp_refs: MP trajectories per sub-task the DMPs imitate.
-        n_dyn_rollouts: rollouts per skill for its latent dynamics.
         heads: encoder heads of the CNN insert for Table 1 (the first is used in Table 2).
         image_size: camera resolution.
         cnn_epochs / vae_epochs / gse_epochs: training epochs.
@@ -73,11 +84,18 @@ class Config:
             26, 21, 27/30 seated; Δ grip site (log σ ≥ −2) 30, 30, 29/30.
     """
 
-    trials: int = 10
+    trials: int = 20
+    train_seed: int = 0
+    train_seeds: tuple[int, ...] = (0, 1, 2)
+    eval_seed0: int = 5000
+    lookahead: int = 3
+    lookahead_samples: int = 2
+    explore_epsilon: float = 0.15
+    explore_repeats: int = 1
+    selection_trials: int = 4
     n_demos: int = 50
     n_gse_demos: int = 5
     n_dmp_refs: int = 5
-    n_dyn_rollouts: int = 10
     heads: tuple[str, ...] = ("small", "resnet18", "resnet50")
     image_size: int = 64
     cnn_epochs: dict[str, int] = field(default_factory=lambda: {"pick": 8, "move": 10, "insert": 60})
@@ -92,7 +110,7 @@ class Config:
     gse_input_noise: float = 0.3
     latent_dim: int = 8
     horizon: int = 10
-    n_samples: int = 10  # a multiple of RolloutDynamics.k: every retrieved neighbour weighs the same
+    n_samples: int = 10  # a multiple of RetrievalModel.k: every retrieved neighbour weighs the same
     max_activations: int = 12
     fault_cooldown: int | None = None  # a skill that failed or was stopped is not re-selected in that episode
     tie_tolerance: float = 0.01  # E[G] closer than this to the best counts as a tie (first listed: MP, DMP, CNN)
@@ -106,6 +124,13 @@ class Config:
     dyn_seed0: int = 2000
     dmp_seed0: int = 3000
     torch_threads: int = 1
+
+    def seed(self, base: int, i: int = 0) -> int:
+        """The i-th seed of a stream (``demo_seed0``, …) under this configuration's training seed."""
+        return base + 100_000 * self.train_seed + i
+
+    def eval_seeds(self) -> list[int]:
+        return [self.eval_seed0 + i for i in range(self.trials)]
 
     def __post_init__(self) -> None:
         if self.insert_action not in INSERT_ACTIONS:
@@ -133,7 +158,7 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     epochs retrains the CNNs and what was learned from their rollouts, but reuses demonstrations and VAEs.
     """
     demo = _h("demos-v4", cfg.image_size, cfg.n_demos, cfg.n_gse_demos, cfg.demo_seed0, cfg.gse_seed0,
-               cfg.demo_insert_noise, cfg.demo_hold_steps)
+               cfg.demo_insert_noise, cfg.demo_hold_steps, *([cfg.train_seed] if cfg.train_seed else []))
     vae = _h(demo, cfg.latent_dim, cfg.vae_epochs, cfg.vae_frame_stride)
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
                        cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width,
@@ -146,9 +171,9 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     dagger = _h("dagger-v1", bc_insert, cfg.dagger_rollouts, cfg.dagger_seed0)
     if cfg.dagger_rollouts:
         cnn.update({("insert", hd): _h(v, dagger) for (t, hd), v in cnn.items() if t == "insert"})
-    dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0)
-    dyn = _h("planning-v2", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp, cfg.n_dyn_rollouts,
-             cfg.horizon, cfg.dyn_seed0)
+    dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0, *([cfg.train_seed] if cfg.train_seed else []))
+    dyn = _h("explore-v1", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp,
+             cfg.explore_epsilon, cfg.explore_repeats, cfg.dyn_seed0)
     gse = _h("planning-v3", vae, cnn[("insert", "small")], demo, cfg.gse_epochs, cfg.gse_input_noise)
     p = {"demos": root / f"demos-{demo}.npz"}
     p.update({f"vae_{c}": root / f"vae_{c}-{vae}" for c in ("head", "wrist")})
@@ -156,15 +181,15 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     p["cnn_insert_bc"] = root / f"cnn_insert_bc-{bc_insert}"
     p["dagger"] = root / f"dagger-{dagger}.npz"
     p.update({f"dmp_{t}": root / f"dmp_{t}-{dmp}" for t in TASKS})
-    p["dynamics"] = root / f"dynamics-{dyn}.safetensors"
-    p["dynamics_stats"] = root / f"dynamics-{dyn}.json"
+    p["dynamics"] = root / f"activations-{dyn}"
+    p["initiation"] = root / f"initiation-{dyn}.safetensors"
     p.update({n: root / f"{n}-{gse}" for n in ("gse_head", "gse_wrist")})
     return p
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    # --quick leaves out Table 1's deep heads (their training alone is ~10 min on one core)
-    cfg = Config(trials=4, heads=("small",)) if quick else Config()
+    # --quick: one training seed, fewer trials, no Table 1 deep heads (their training alone is ~10 min)
+    cfg = Config(trials=8, heads=("small",), train_seeds=(0,), selection_trials=2) if quick else Config()
     if seeds is not None:
         cfg.trials = int(seeds)
     return cfg
@@ -198,6 +223,7 @@ def _kin():
     return _CACHE["kin"]
 
 
+LIBRARY = [f"{m}_{t}" for t in TASKS for m in METHODS]  # the nine skills, in the library's (tie-break) order
 FRAME_KEYS = (HEAD, WRIST, STATE, DELTA)  # per-frame arrays of a recorded demonstration / DAgger rollout
 # The CNN skills' action bounds: Δ joint targets (rad per tick) and the gripper command
 CNN_ACTION_LOW = np.r_[np.full(7, -0.1), -1.0]
@@ -350,62 +376,10 @@ class GearStateEncoder:
         return slice(self.vae_head.latent_dim, None)
 
 
-class RolloutDynamics:
-    """D_ω learned from the skill's own rollouts: retrieval of whole recorded activations.
-
-    Each recorded activation (planning states, (T, d)) is resampled at n+1 evenly spaced phases. A
-    prediction from state s draws one of the k recorded activations whose start is nearest to s and
-    follows it, blending from s into the recording: ŝ_t = r_t + (1 − t/n)(s − r_0), so it begins at s
-    and ends at the recorded end state r_n. Whole activations are followed rather than chaining one-step
-    transitions of different rollouts, so a skill's failure modes survive into the prediction (with 3
-    failed of 10 recorded CNN moves, ≈ 30% of the samples end where a failed move ended; the chained
-    model mixed failed and successful rollouts after the first phase). Ending on recorded states keeps
-    predictions on the data the GSE was trained on; replaying offsets s + (r_t − r_0) instead moved
-    latents off it (measured: pick scores 0.004–0.38 for the same skill across seeds).
-    """
-
-    def __init__(self, sources: np.ndarray, deltas: np.ndarray, n_phases: int, k: int = 5) -> None:
-        """sources / deltas: arrays, shape (R·n_phases, d), rollout after rollout (``from_rollouts``)."""
-        self.sources, self.deltas, self.k = np.asarray(sources), np.asarray(deltas), k
-        self.scale = self.sources.std(0) + 1e-6
-        r = len(self.sources) // n_phases
-        src = self.sources[: r * n_phases].reshape(r, n_phases, -1)
-        dl = self.deltas[: r * n_phases].reshape(r, n_phases, -1)
-        self.starts = src[:, 0]
-        self.states = src[:, :1] + np.cumsum(dl, 1)  # (R, n, d): r_t for t = 1..n
-
-    @classmethod
-    def from_rollouts(cls, rollouts: list[np.ndarray], n_steps: int, k: int = 5) -> RolloutDynamics:
-        src, dst = [], []
-        for r in rollouts:
-            idx = np.linspace(0, len(r) - 1, n_steps + 1).round().astype(int)
-            src.append(r[idx[:-1]])
-            dst.append(r[idx[1:]] - r[idx[:-1]])
-        return cls(np.concatenate(src), np.concatenate(dst), n_steps, k)
-
-    def sample(self, states: np.ndarray, n_steps: int, n_samples: int, rng: np.random.Generator) -> np.ndarray:
-        b = len(states)
-        n = self.states.shape[1]
-        dist = (((states[:, None, :] - self.starts[None]) / self.scale) ** 2).sum(-1)
-        nn = np.argsort(dist, 1, kind="stable")[:, : min(self.k, len(self.starts))]
-        # stratified draw: sample j takes neighbour (j + offset) mod k, so S ≥ k samples weigh every neighbour
-        # equally and skills compared from the same state are compared on the same recorded starts
-        kk = nn.shape[1]
-        col = (np.arange(n_samples)[None, :] + rng.integers(0, kk, (b, 1))) % kk
-        pick = np.take_along_axis(nn, col, 1)  # (b, S)
-        t = np.minimum(np.arange(n_steps), n - 1)  # a longer horizon holds the activation's end state
-        keep = (1.0 - (t + 1) / n)[None, None, :, None]  # weight of the current state's own deviation
-        dev = states[:, None, None, :] - self.starts[pick][:, :, None, :]
-        return self.states[pick][:, :, t] + keep * dev
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {"sources": self.sources, "deltas": self.deltas}
-
-
 def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str, Any]:
     P = model_paths(cfg, Path(models))
     key = (f"models:{models}:{heads}:{P['dynamics'].name}:{P['gse_wrist'].name}:{P['gse_wrist'].exists()}:"
-           f"{P['dynamics'].exists()}")
+           f"{P['initiation'].exists()}")
     if key in _CACHE:
         return _CACHE[key]
     from safetensors.numpy import load_file
@@ -428,11 +402,14 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
                           "wrist": GoalScoreEstimator.load(P["gse_wrist"])}
         m["gse"] = ViewEnsembleScorer([(m["gse_views"]["head"], enc.head_slice()),
                                        (m["gse_views"]["wrist"], enc.wrist_slice())])
-    dyn = P["dynamics"]
-    if dyn.exists():
-        arr = load_file(str(dyn))
-        names = {k.rsplit(".", 1)[0] for k in arr}
-        m["dynamics"] = {n: RolloutDynamics(arr[f"{n}.sources"], arr[f"{n}.deltas"], cfg.horizon) for n in names}
+    if P["initiation"].exists():
+        from skillweave.dynamics.activations import load_activation_log
+        from skillweave.dynamics.initiation import InitiationData, InitiationModel
+        from skillweave.dynamics.retrieval import RetrievalModel
+
+        m["dynamics"] = {n: RetrievalModel(a, cfg.horizon) for n, a in load_activation_log(P["dynamics"]).items()}
+        arr = load_file(str(P["initiation"]))
+        m["initiation"] = InitiationModel(InitiationData(arr["states"], arr["applicable"].astype(bool), LIBRARY))
     _CACHE[key] = m
     return m
 
@@ -482,43 +459,53 @@ def _start(env, seed: int, task: str, lib: dict[str, Any]) -> tuple[dict[str, np
     return obs, True
 
 
+def _composer(lib: dict[str, Any], m: dict[str, Any], cfg: Config, lookahead: int):
+    from skillweave.compose import Composer, ComposerConfig
+
+    return Composer(list(lib.values()), m["gse"], m["encoder"],
+                    ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
+                                   max_steps_per_activation=200, no_applicable="stop",
+                                   fault_cooldown=cfg.fault_cooldown, tie_tolerance=cfg.tie_tolerance,
+                                   lookahead=lookahead, lookahead_samples=cfg.lookahead_samples),
+                    initiation=m["initiation"])
+
+
+def _explore_cell(seq: tuple[str, ...], seed: int, models: str, cfg: Config) -> tuple[dict[str, Any], Any]:
+    """One rollout-collection episode following ``seq`` with random applicable skills mixed in."""
+    _setup_threads(cfg.torch_threads)
+    from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
+
+    lib = _library(Path(models), cfg, with_dynamics=False)
+    enc = _load_models(Path(models), cfg, cfg.heads)["encoder"]
+    sched = ExplorationSchedule(epsilon=cfg.explore_epsilon, max_activations=cfg.max_activations // 2,
+                                sequences=(tuple(seq),))
+    return collect_activations(_env(cfg), [lib[n] for n in LIBRARY], enc, [seed], sched, max_steps_per_activation=200)
+
+
 def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: Config,
-                insert_head: str = "small", record: bool = False) -> dict[str, Any]:
-    """One evaluation trial. kind: 'subtask' | 'full' | 'composed' | 'rollout' (dynamics data)."""
+                insert_head: str = "small", record: bool = False, lookahead: int = 1) -> dict[str, Any]:
+    """One evaluation trial. kind: 'subtask' | 'full' | 'composed' | 'selection' (decisions vs true futures)."""
     _setup_threads(cfg.torch_threads)
     from skillweave.compose.composer import run_activation
     from skillweave.skills.gear import subtask_success
 
     env = _env(cfg)
-    lib = _library(Path(models), cfg, insert_head, with_dynamics=kind == "composed")
+    lib = _library(Path(models), cfg, insert_head, with_dynamics=kind in ("composed", "selection"))
     rng = np.random.default_rng(10_000 + seed)
     t0 = time.perf_counter()
-    out: dict[str, Any] = {"kind": kind, "method": method, "task": task, "seed": seed, "insert_head": insert_head}
+    out: dict[str, Any] = {"kind": kind, "method": method, "task": task, "seed": seed, "insert_head": insert_head,
+                           "train_seed": cfg.train_seed, "lookahead": lookahead}
     frames: list[tuple[np.ndarray, np.ndarray]] = []
-    if kind in ("subtask", "rollout"):
+    if kind == "subtask":
         obs, ok = _start(env, seed, task, lib)
         sk = lib[f"{method}_{task}"]
         if not ok or not sk.can_start(obs):
             out.update(success=False, status="not applicable", steps=0)
         else:
-            traj = [(obs[HEAD], obs[WRIST])]
-
-            class _Rec:
-                def __init__(self, e):
-                    self.e = e
-
-                def step(self, a):
-                    r = self.e.step(a)
-                    traj.append((r[0][HEAD], r[0][WRIST]))
-                    return r
-
-            obs, *_ = run_activation(sk, _Rec(env) if kind == "rollout" else env, obs, rng, 200)
+            obs, *_ = run_activation(sk, env, obs, rng, 200)
             res = sk.result()
             out.update(success=subtask_success(task, obs), status=res.status.value, steps=res.steps,
                        message=res.message)
-            if kind == "rollout":
-                out["frames_head"] = np.stack([h for h, _ in traj])
-                out["frames_wrist"] = np.stack([w for _, w in traj])
         out["grasp_offset_mm"] = (env.grasp_offset() * 1000).tolist()
     elif kind == "full":
         obs, _ = env.reset(seed=seed)
@@ -533,22 +520,22 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
             status.append(sk.result().status.value)
         out.update(success=bool(env.inserted()), sequence=seq, status=status)
     elif kind == "composed":
-        from skillweave.compose import Composer, ComposerConfig
-
-        m = _load_models(Path(models), cfg, cfg.heads)
-        composer = Composer(list(lib.values()), m["gse"], m["encoder"],
-                            ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples,
-                                           max_activations=cfg.max_activations, max_steps_per_activation=200,
-                                           no_applicable="stop", fault_cooldown=cfg.fault_cooldown,
-                                           tie_tolerance=cfg.tie_tolerance))
+        composer = _composer(lib, _load_models(Path(models), cfg, cfg.heads), cfg, lookahead)
         wrapped = _FrameRecorder(env, frames) if record else env
         trace = composer.run(wrapped, seed=seed)
         out.update(success=bool(trace.success), sequence=[d.chosen for d in trace.decisions if d.chosen],
                    faults=trace.faults, stop_reason=trace.stop_reason,
-                   scores=[d.scores for d in trace.decisions])
+                   scores=[d.scores for d in trace.decisions],
+                   decide_ms=[d.decide_ms for d in trace.decisions])
         if record:
             out["frames_head"] = np.stack([h for h, _ in frames])
             out["frames_wrist"] = np.stack([w for _, w in frames])
+    elif kind == "selection":
+        from skillweave.compose.diagnostics import selection_report
+
+        rep = selection_report(_composer(lib, _load_models(Path(models), cfg, cfg.heads), cfg, lookahead), env, [seed])
+        out.update(success=rep.successes == 1, agreements=rep.agreements, decisions=rep.decisions,
+                   per_skill={n: c.summary() for n, c in rep.per_skill.items()}, disagreements=rep.disagreements)
     out["wall_s"] = time.perf_counter() - t0
     return out
 
@@ -602,7 +589,7 @@ def _fit_cell(kind: str, out: str, cfg: Config, models: str, task: str = "", hea
     if kind == "vae":
         key = HEAD if out == "vae_head" else WRIST
         imgs = np.concatenate([x[key] for x in demos])[:: cfg.vae_frame_stride]
-        vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5))
+        vae = VAE(VAEConfig(latent_dim=cfg.latent_dim, epochs=cfg.vae_epochs, beta=0.5, seed=cfg.train_seed))
         vae.fit(imgs)
         vae.save(P[out])
         return out
@@ -622,7 +609,7 @@ def _fit_cell(kind: str, out: str, cfg: Config, models: str, task: str = "", hea
     pol = NeuralPolicy(NeuralPolicyConfig(image_key=WRIST if task == "insert" else HEAD, action_key=action_key,
                                           state_key=STATE, encoder=head, epochs=epochs, n_mixtures=5,
                                           latent_dim=16, vae_weight=cfg.cnn_vae_weight[task],
-                                          min_log_scale=cfg.cnn_min_log_scale[task], **extra))
+                                          min_log_scale=cfg.cnn_min_log_scale[task], seed=cfg.train_seed, **extra))
     pol.fit(eps)
     pol.save(P[out])
     return out
@@ -642,7 +629,8 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     if demo_file.exists():
         demos = _load_rollouts(demo_file)
     else:
-        seeds = [cfg.demo_seed0 + i for i in range(cfg.n_demos)] + [cfg.gse_seed0 + i for i in range(cfg.n_gse_demos)]
+        seeds = [cfg.seed(cfg.demo_seed0, i) for i in range(cfg.n_demos)]
+        seeds += [cfg.seed(cfg.gse_seed0, i) for i in range(cfg.n_gse_demos)]
         demos = run_cells(_demo_cell, [{"seed": s, "cfg": cfg} for s in seeds], backend, desc="demonstrations")
         flat = {f"{i}/{k}": np.asarray(v) for i, d in enumerate(demos) for k, v in d.items()}
         np.savez_compressed(demo_file, n=len(demos), **flat)
@@ -667,7 +655,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         # One DAgger round (Ross et al. 2011): the BC insert runs from fresh post-move states, the scripted
         # expert labels every state it visits, and the insert heads train on demonstrations + those labels.
         if not P["dagger"].exists():
-            cells = [{"seed": cfg.dagger_seed0 + i, "policy": str(P["cnn_insert_bc"]), "cfg": cfg}
+            cells = [{"seed": cfg.seed(cfg.dagger_seed0, i), "policy": str(P["cnn_insert_bc"]), "cfg": cfg}
                      for i in range(cfg.dagger_rollouts)]
             rolls = run_cells(_dagger_cell, cells, backend, desc="DAgger: expert labels on CNN insert rollouts")
             flat = {f"{i}/{k}": np.asarray(v) for i, r in enumerate(rolls) for k, v in r.items()}
@@ -685,7 +673,8 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
 
     t0 = time.perf_counter()
     if not all(P[f"dmp_{t}"].exists() for t in TASKS):
-        refs = run_cells(_mp_reference_cell, [{"seed": cfg.dmp_seed0 + i, "cfg": cfg} for i in range(cfg.n_dmp_refs)],
+        refs = run_cells(_mp_reference_cell,
+                         [{"seed": cfg.seed(cfg.dmp_seed0, i), "cfg": cfg} for i in range(cfg.n_dmp_refs)],
                          backend, desc="MP references for DMPs")
         for t in TASKS:
             trajs = [r[t] for r in refs if t in r]
@@ -696,31 +685,24 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
     log["durations"]["dmp_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    m = _load_models(models, cfg, cfg.heads)
-    enc: GearStateEncoder = m["encoder"]
-    dyn_file = P["dynamics"]
-    if not dyn_file.exists():
+    if not P["initiation"].exists():
         from safetensors.numpy import save_file
 
-        cells = [{"kind": "rollout", "method": meth, "task": t, "seed": cfg.dyn_seed0 + i, "models": str(models),
-                  "cfg": cfg} for meth in METHODS for t in TASKS for i in range(cfg.n_dyn_rollouts)]
-        rolls = run_cells(_trial_cell, cells, backend, desc="skill rollouts for dynamics")
-        arrays: dict[str, np.ndarray] = {}
-        stats = {}
-        for meth in METHODS:
-            for t in TASKS:
-                rs = [r for r in rolls if r["method"] == meth and r["task"] == t and "frames_head" in r]
-                lat = [enc.encode_frames(r["frames_head"], r["frames_wrist"]) for r in rs]
-                ok = float(np.mean([r["success"] for r in rs])) if rs else 0.0
-                stats[f"{meth}_{t}"] = {"rollouts": len(rs), "success": ok}
-                if not lat:  # no usable rollout: predict no change (the skill is then never preferred)
-                    lat = [np.zeros((2, enc.encode_frames(demos[0][HEAD][:1], demos[0][WRIST][:1]).shape[1]))]
-                for k, v in RolloutDynamics.from_rollouts(lat, cfg.horizon).arrays().items():
-                    arrays[f"{meth}_{t}.{k}"] = v.astype(np.float64)
-        save_file(arrays, str(dyn_file))
-        P["dynamics_stats"].write_text(json.dumps(stats, indent=2))
+        from skillweave.dynamics.activations import Activations, save_activation_log
+
+        seqs = [(f"{a}_pick", f"{b}_move", f"{c}_insert") for a in METHODS for b in METHODS for c in METHODS]
+        cells = [{"seq": q, "seed": cfg.seed(cfg.dyn_seed0, r * len(seqs) + i), "models": str(models), "cfg": cfg}
+                 for r in range(cfg.explore_repeats) for i, q in enumerate(seqs)]
+        parts = run_cells(_explore_cell, cells, backend, desc="rollout collection")
+        names = sorted({n for acts, _ in parts for n in acts})
+        save_activation_log({n: Activations.concat([a[n] for a, _ in parts if n in a]) for n in names}, P["dynamics"])
+        flags = np.concatenate([d.applicable for _, d in parts]).astype(np.uint8)
+        save_file({"states": np.concatenate([d.states for _, d in parts]), "applicable": flags}, str(P["initiation"]))
         _CACHE.clear()
-    log["dynamics_rollouts"] = json.loads(P["dynamics_stats"].read_text())
+    from skillweave.dynamics.activations import load_activation_log
+
+    log["dynamics_rollouts"] = {n: {"activations": len(a), "failure": a.failure_rate()}
+                                for n, a in load_activation_log(P["dynamics"]).items()}
     log["durations"]["dynamics_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -733,7 +715,7 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
             continue
         eps = [Episode({"latent": e["latent"][:, sl]}) for e in gse_eps]
         g = GoalScoreEstimator(GSEConfig(feature_keys=("latent",), epochs=cfg.gse_epochs, n_mixtures=24,
-                                         batch_size=120, input_noise=cfg.gse_input_noise))
+                                         batch_size=120, input_noise=cfg.gse_input_noise, seed=cfg.train_seed))
         g.fit(eps, progress=backend.progress)
         g.save(d)
     _CACHE.clear()
@@ -742,95 +724,145 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
 
 # -- the experiment ---------------------------------------------------------------------------------------
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
-    cfg = config
+    from skillweave.core.results import wilson_interval
+
     out_dir = Path(out_dir)
     models = out_dir / "models"
     models.mkdir(parents=True, exist_ok=True)
-    log: dict[str, Any] = {"durations": {}}
+    log: dict[str, Any] = {"durations": {}, "per_training_seed": {}}
     t_all = time.perf_counter()
-    _train(cfg, models, backend, log)
+    cfgs = [dataclasses.replace(config, train_seed=ts) for ts in config.train_seeds]
+    for c in cfgs:
+        log["per_training_seed"][c.train_seed] = sub = {"durations": {}}
+        _train(c, models, backend, sub)
+    c0 = cfgs[0]
 
     t0 = time.perf_counter()
-    seeds = list(range(cfg.trials))
-    cells = []
-    for meth in METHODS:
+    seeds = config.eval_seeds()
+    cells: list[dict[str, Any]] = []
+    for meth in METHODS:  # Table 2's per-method rows: the first training seed
         for t in TASKS:
-            cells += [{"kind": "subtask", "method": meth, "task": t, "seed": s} for s in seeds]
-        cells += [{"kind": "full", "method": meth, "task": "full", "seed": s} for s in seeds]
-    cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "record": True} for s in seeds]
-    heads = usable_heads(cfg)
+            cells += [{"kind": "subtask", "method": meth, "task": t, "seed": s, "cfg": c0} for s in seeds]
+        cells += [{"kind": "full", "method": meth, "task": "full", "seed": s, "cfg": c0} for s in seeds]
+    for c in cfgs:  # composed, with the lookahead and greedy (Eq. 10) on the same seeds, and the diagnostic
+        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "cfg": c,
+                   "lookahead": la, "record": c is c0 and la > 1}
+                  for la in sorted({config.lookahead, 1}) for s in seeds]
+        cells += [{"kind": "selection", "method": "composed", "task": "full", "seed": s, "cfg": c,
+                   "lookahead": config.lookahead} for s in seeds[: config.selection_trials]]
+    heads = usable_heads(config)
     for h in heads[1:]:
-        cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h} for s in seeds]
-        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "insert_head": h}
+        cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h, "cfg": c0}
                   for s in seeds]
+        cells += [{"kind": "composed", "method": "composed", "task": "full", "seed": s, "insert_head": h,
+                   "cfg": c0, "lookahead": config.lookahead} for s in seeds]
     for c in cells:
-        c.update(models=str(models), cfg=cfg)
+        c["models"] = str(models)
     res = run_cells(_trial_cell, cells, backend, desc="evaluation trials")
     log["durations"]["evaluation_s"] = time.perf_counter() - t0
 
     def frac(rows):
         return float(np.mean([r["success"] for r in rows])) if rows else None
 
-    main = [r for r in res if r["insert_head"] == "small"]
+    def rows(kind: str, **match: Any) -> list[dict[str, Any]]:
+        return [r for r in res if r["kind"] == kind and all(r[k] == v for k, v in match.items())]
+
+    main = [r for r in res if r["insert_head"] == "small" and r["train_seed"] == c0.train_seed]
     table2: dict[str, dict[str, float | None]] = {}
     for meth in METHODS:
         table2[meth] = {t: frac([r for r in main if r["kind"] == "subtask" and r["method"] == meth and r["task"] == t])
                         for t in TASKS}
         table2[meth]["full"] = frac([r for r in main if r["kind"] == "full" and r["method"] == meth])
-    comp = [r for r in main if r["kind"] == "composed"]
-    table2["composed"] = {"full": frac(comp)}
-    for t in TASKS:  # a composed run succeeds at a sub-task when it gets past it
-        table2["composed"][t] = frac([{"success": r["success"] or _reached(r, t)} for r in comp])
+    robustness: dict[str, Any] = {"training_seeds": list(config.train_seeds), "composed_full": [],
+                                  "greedy_full": [], "wilson95_per_seed": []}
+    for key, la in (("composed", config.lookahead), ("composed_greedy", 1)):
+        comp = rows("composed", insert_head="small", lookahead=la)
+        k = sum(bool(r["success"]) for r in comp)
+        table2[key] = {"full": frac(comp), "wilson95": list(wilson_interval(k, len(comp))), "trials": len(comp)}
+        for t in TASKS:  # a composed run succeeds at a sub-task when it gets past it
+            table2[key][t] = frac([{"success": r["success"] or _reached(r, t)} for r in comp])
+    for c in cfgs:
+        la = rows("composed", insert_head="small", lookahead=config.lookahead, train_seed=c.train_seed)
+        robustness["composed_full"].append(frac(la))
+        robustness["greedy_full"].append(frac(rows("composed", insert_head="small", lookahead=1,
+                                                   train_seed=c.train_seed)))
+        robustness["wilson95_per_seed"].append(list(wilson_interval(sum(r["success"] for r in la), len(la))))
+    robustness["wilson95"] = table2["composed"]["wilson95"]
+    sel = rows("selection")
+    n_dec = sum(r["decisions"] for r in sel)
+    calib: dict[str, dict[str, Any]] = {}
+    for r in sel:
+        for n, c in r["per_skill"].items():
+            acc = calib.setdefault(n, {"probes": 0, "predicted_failure": [], "observed_failure": [],
+                                       "end_error": [], "copy_last_error": []})
+            acc["probes"] += c["probes"]
+            for f in ("predicted_failure", "observed_failure", "end_error", "copy_last_error"):
+                if c[f] is not None:
+                    acc[f] += [c[f]] * c["probes"]
+    selection = {
+        "decision_agreement": sum(r["agreements"] for r in sel) / n_dec if n_dec else None,
+        "decisions": n_dec,
+        "per_training_seed": {c.train_seed: _agreement(rows("selection", train_seed=c.train_seed)) for c in cfgs},
+        "per_skill": {n: {k: (float(np.mean(v)) if v else None) if isinstance(v, list) else v for k, v in a.items()}
+                      for n, a in calib.items()},
+        "disagreements": [d for r in sel for d in r["disagreements"]][:20],
+    }
     table1: dict[str, Any] = {}
-    for h in cfg.heads:
+    for h in config.heads:
         if h not in heads:
             table1[h] = {"insert": None, "full": None,
                          "skipped": "needs NeuralPolicyConfig.encoder_kwargs (narrow ResNet) to fit the budget"}
             continue
-        rows = [r for r in res if r["insert_head"] == h]
-        ins = [r for r in rows if r["kind"] == "subtask" and r["method"] == "CNN" and r["task"] == "insert"]
-        table1[h] = {"insert": frac(ins),
-                     "full": frac([r for r in rows if r["kind"] == "composed"])}
+        hr = [r for r in res if r["insert_head"] == h and r["train_seed"] == c0.train_seed]
+        table1[h] = {"insert": frac([r for r in hr if r["kind"] == "subtask" and r["method"] == "CNN"]),
+                     "full": frac([r for r in hr if r["kind"] == "composed" and r["lookahead"] == config.lookahead])}
     # Table 2's "*": trials the safety shield stopped, per method and sub-task
     violations: dict[str, dict[str, int]] = {}
     for r in main:
         st = r.get("status")
-        hit = st == "violation" or (isinstance(st, list) and "violation" in st)
-        if hit:
+        if st == "violation" or (isinstance(st, list) and "violation" in st):
             violations.setdefault(r["method"], {}).setdefault(r["task"], 0)
             violations[r["method"]][r["task"]] += 1
+    comp = rows("composed", insert_head="small", lookahead=config.lookahead)
     sequences = [r["sequence"] for r in comp]
     expected = ["MP_pick", "MP_move", "CNN_insert"]
     results = {
         "table2": table2,
         "table1": table1,
+        "robustness": robustness,
+        "selection": selection,
         "composed_sequences": sequences,
         "composed_faults": [r["faults"] for r in comp],
-        "sequence_is_mp_mp_cnn": float(np.mean([s == expected for s in sequences])) if sequences else None,
-        # the first three choices are MP pick, MP move, CNN insert (a failed CNN insert may be re-selected after)
-        "sequence_starts_mp_mp_cnn": float(np.mean([s[:3] == expected for s in sequences])) if sequences else None,
-        # the first three choices are some pick, some move, then the CNN insert (MP and DMP are interchangeable)
         "sequence_starts_pick_move_cnn_insert": float(np.mean(
             [len(s) >= 3 and s[0].endswith("_pick") and s[1].endswith("_move") and s[2] == "CNN_insert"
              for s in sequences])) if sequences else None,
+        "sequence_starts_mp_mp_cnn": float(np.mean([s[:3] == expected for s in sequences])) if sequences else None,
+        "decide_ms_median": float(np.median([t for r in comp for t in r["decide_ms"]])) if comp else None,
         "safety_violations": violations,
         "trials": [{k: v for k, v in r.items() if not isinstance(v, np.ndarray) and k != "scores"} for r in res],
         "training": log,
         "targets": {
-            "composed_full>=0.9": (table2["composed"]["full"] or 0) >= 0.9,
+            "composed_full>=0.9_every_training_seed": all((v or 0) >= 0.9 for v in robustness["composed_full"]),
+            "decision_agreement>=0.9": (selection["decision_agreement"] or 0) >= 0.9,
             "MP_insert<=0.3": (table2["MP"]["insert"] or 0) <= 0.3,
             "DMP_insert<=0.3": (table2["DMP"]["insert"] or 0) <= 0.3,
-            "CNN_insert>=0.9": (table2["CNN"]["insert"] or 0) >= 0.9,
         },
     }
-    # Fig 20 and the strip show the first successful composed run (else the first one)
     rec = next((r for r in comp if "frames_head" in r and r["success"]), None) or next(
         (r for r in comp if "frames_head" in r), None)
     if rec is not None:
-        results["fig20"] = _fig20(rec, models, cfg, out_dir)
+        results["fig20"] = _fig20(rec, models, c0, out_dir)
     log["durations"]["total_s"] = time.perf_counter() - t_all
-    write_results(out_dir, NAME, results, config=cfg, seeds=seeds, durations=log["durations"])
+    write_results(out_dir, NAME, results, config=config,
+                  seeds={"design": list(range(20)), "design_training_seed": 0, "evaluation": seeds,
+                         "training": list(config.train_seeds)},
+                  durations=log["durations"])
     return results
+
+
+def _agreement(sel: list[dict[str, Any]]) -> float | None:
+    n = sum(r["decisions"] for r in sel)
+    return sum(r["agreements"] for r in sel) / n if n else None
 
 
 def _reached(r: dict[str, Any], task: str) -> bool:

@@ -2,8 +2,14 @@
 
 The planner works on a private copy of the simulator state, so planning never disturbs the episode. A
 grasped object can be attached to the hand: it is then moved with the hand while checking, and its
-contacts with the static scene count as collisions. A plan that is not found within the time budget
-raises :class:`PlanningFailure`, which the skills turn into a recorded skill failure.
+contacts with the static scene count as collisions. A plan that is not found within the budget raises
+:class:`PlanningFailure`, which the skills turn into a recorded skill failure.
+
+Determinism: the budget counts collision checks, not seconds, so a loaded machine plans the same path as an
+idle one. A start and goal joined by a collision-free straight motion are returned without sampling (the
+common case in the gear scene), and every found path is shortened by deterministic string pulling (OMPL's
+own simplifiers are randomised or time-bounded). Only a query that really needs RRT-Connect draws from
+OMPL's RNG, which is seeded once per process; its path can then depend on what the process planned before.
 """
 
 from __future__ import annotations
@@ -27,14 +33,14 @@ class PlannerConfig:
     """RRT-Connect settings.
 
     Args:
-        time_budget: seconds OMPL may search (and then simplify) per query.
+        max_checks: collision checks RRT-Connect may spend per query (a deterministic budget).
         range: RRT-Connect's maximum extension (rad) per tree step; 0 lets OMPL choose.
         resolution: collision checking resolution along edges, as a fraction of the space extent.
         max_joint_step: joint-space step (rad) between consecutive output waypoints (one per control tick).
         seed: OMPL's RNG seed (``None`` leaves OMPL's own seeding).
     """
 
-    time_budget: float = 1.0
+    max_checks: int = 20_000
     range: float = 0.0
     resolution: float = 0.005
     max_joint_step: float = 0.04
@@ -203,7 +209,7 @@ class JointSpacePlanner:
         self.q_low = np.asarray(q_low, float)
         self.q_high = np.asarray(q_high, float)
         _init_ompl(self.config.seed)
-        self.last_planning_time = 0.0
+        self.last_planning_checks = 0
 
     def plan(self, q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
         """A collision-free joint path, densified to ``max_joint_step``.
@@ -212,7 +218,7 @@ class JointSpacePlanner:
             array, shape (K, 7): waypoints from ``q_start`` (excluded) to ``q_goal`` (included).
 
         Raises:
-            PlanningFailure: invalid start/goal, or no path within ``time_budget``.
+            PlanningFailure: invalid start/goal, or no path within ``max_checks`` collision checks.
         """
         ob, og = self._ob, self._og
         q_start = np.clip(np.asarray(q_start, float), self.q_low, self.q_high)
@@ -229,8 +235,10 @@ class JointSpacePlanner:
         space.setBounds(bounds)
         ss = og.SimpleSetup(space)
         checker = self.checker
+        checks = [0]
 
         def valid(state) -> bool:
+            checks[0] += 1
             return checker.is_valid(np.array([state[i] for i in range(7)]))
 
         ss.setStateValidityChecker(valid)
@@ -240,18 +248,23 @@ class JointSpacePlanner:
             start[i] = float(q_start[i])
             goal[i] = float(q_goal[i])
         ss.setStartAndGoalStates(start, goal)
-        planner = og.RRTConnect(ss.getSpaceInformation())
+        ss.setup()
+        si = ss.getSpaceInformation()
+        self.last_planning_checks = 0
+        if si.checkMotion(start, goal):
+            return densify(np.stack([q_start, q_goal]), self.config.max_joint_step)
+        planner = og.RRTConnect(si)
         if self.config.range > 0:
             planner.setRange(self.config.range)
         ss.setPlanner(planner)
-        status = ss.solve(self.config.time_budget)
-        self.last_planning_time = float(ss.getLastPlanComputationTime())
+        budget = self.config.max_checks
+        status = ss.solve(ob.PlannerTerminationCondition(lambda: checks[0] >= budget))
+        self.last_planning_checks = checks[0]
         if not ss.haveExactSolutionPath() or "Exact" not in str(status):
-            raise PlanningFailure(f"RRT-Connect found no path in {self.config.time_budget:.2f}s ({status})")
-        ss.simplifySolution(min(0.5, self.config.time_budget))
+            raise PlanningFailure(f"RRT-Connect found no path within {budget} collision checks ({status})")
         path = ss.getSolutionPath()
         pts = np.array([[path.getState(k)[i] for i in range(7)] for k in range(path.getStateCount())])
-        return densify(pts, self.config.max_joint_step)
+        return densify(string_pull(pts, lambda a, b: _motion_valid(si, space, a, b)), self.config.max_joint_step)
 
 
 _OMPL_READY = False
@@ -268,6 +281,26 @@ def _init_ompl(seed: int | None) -> None:
     if seed is not None:
         ou.RNG.setSeed(int(seed) + 1)
     _OMPL_READY = True
+
+
+def _motion_valid(si, space, a: np.ndarray, b: np.ndarray) -> bool:
+    sa, sb = space.allocState(), space.allocState()
+    for i in range(len(a)):
+        sa[i], sb[i] = float(a[i]), float(b[i])
+    return bool(si.checkMotion(sa, sb))
+
+
+def string_pull(waypoints: np.ndarray, motion_valid) -> np.ndarray:
+    """Shorten a valid path deterministically: from each kept vertex jump to the furthest later vertex that a
+    valid straight motion reaches. ``waypoints`` (K, d) → (K', d) with K' ≤ K, same start and goal."""
+    out, i = [waypoints[0]], 0
+    while i < len(waypoints) - 1:
+        j = len(waypoints) - 1
+        while j > i + 1 and not motion_valid(waypoints[i], waypoints[j]):
+            j -= 1
+        out.append(waypoints[j])
+        i = j
+    return np.array(out)
 
 
 def densify(waypoints: np.ndarray, max_step: float) -> np.ndarray:
