@@ -9,6 +9,14 @@ goal scorer. Three ways, measured in the same run on the same models:
 - ``naive``: what one writes without thinking about batching: a Python loop over skills and samples that
   steps a torch MLP one state at a time and scores each predicted state separately.
 
+Then the two model families behind the composer's one ``Dynamics`` contract, idle and under a background
+CPU load of one busy process per core started by this script (the composer decides with one inference
+thread, ``ComposerConfig.inference_threads``; torch's default thread count is measured beside it):
+
+- ``step_ms``: step models (``MLPDynamics``, horizon 10), i.e. ``vectorised`` above;
+- ``outcome_ms``: outcome models (``MLPOutcomeModel``, 3-member ensembles, one prediction of where each
+  activation ends, batched across skills by ``sample_outcome_many``).
+
     python benchmarks/bench_composer.py [--json FILE] [--reps 200]
 """
 
@@ -27,8 +35,10 @@ from torch import nn
 
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core import IdentityEncoder, Skill
+from skillweave.core.interfaces import StateSpec
 from skillweave.core.results import machine_info
 from skillweave.dynamics.mlp import LOG_STD_MAX, LOG_STD_MIN, MLPDynamics, _TorchMLP
+from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 
 N_SKILLS, HORIZON, SAMPLES, LATENT = 5, 10, 16, 32
 
@@ -109,6 +119,32 @@ def _time(fn, reps: int) -> float:
     return statistics.median(ts) * 1e3
 
 
+def _spin(stop) -> None:
+    x = 0
+    while not stop.is_set():
+        x += 1
+
+
+class _Load:
+    """One busy process per core for the duration of a ``with`` block."""
+
+    def __enter__(self) -> _Load:
+        import multiprocessing as mp
+        import os
+
+        self.stop = mp.Event()
+        self.procs = [mp.Process(target=_spin, args=(self.stop,), daemon=True) for _ in range(os.cpu_count() or 1)]
+        for p in self.procs:
+            p.start()
+        time.sleep(0.5)
+        return self
+
+    def __exit__(self, *_) -> None:
+        self.stop.set()
+        for p in self.procs:
+            p.join()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, default=None)
@@ -130,14 +166,34 @@ def main() -> None:
     vec_ms = _time(lambda: vec.decide(state, rng), args.reps)
     per_ms = _time(lambda: per.decide(state, rng), args.reps)
     naive_ms = _time(lambda: naive_decide(models, nets, scorer, state, gen), max(10, args.reps // 10))
+
+    spec = StateSpec(LATENT)
+    outcome = [MLPOutcomeModel(spec, OutcomeConfig(hidden=64, n_layers=2, ensemble=3, seed=i)) for i in range(N_SKILLS)]
+    out_c = Composer([LatentSkill(f"s{i}", m) for i, m in enumerate(outcome)], scorer, IdentityEncoder(), cfg)
+    default = Composer(vec.skills, scorer, IdentityEncoder(),
+                       ComposerConfig(horizon=HORIZON, n_samples=SAMPLES, inference_threads=None))
+    outcome_ms = _time(lambda: out_c.decide(state, rng), args.reps)
+    with _Load():
+        step_loaded = _time(lambda: vec.decide(state, rng), args.reps)
+        outcome_loaded = _time(lambda: out_c.decide(state, rng), args.reps)
+        import os
+
+        torch.set_num_threads(os.cpu_count() or 1)  # torch's default: one thread per core
+        default_loaded = _time(lambda: default.decide(state, rng), args.reps)
+        torch.set_num_threads(1)
     out = {
+        "step_ms": vec_ms,
+        "outcome_ms": outcome_ms,
+        "step_ms_loaded": step_loaded,
+        "outcome_ms_loaded": outcome_loaded,
+        "step_ms_loaded_default_threads": default_loaded,
         "setting": {"skills": N_SKILLS, "horizon": HORIZON, "samples": SAMPLES, "latent": LATENT},
         "vectorised_ms": vec_ms,
         "per_skill_ms": per_ms,
         "naive_ms": naive_ms,
         "ratio": naive_ms / vec_ms,
         "ratio_vs_per_skill": per_ms / vec_ms,
-        "targets": {"ratio_min": 10.0, "vectorised_ms_max": 5.0},
+        "targets": {"ratio_min": 10.0, "vectorised_ms_max": 5.0, "outcome_ms_max": 1.0, "step_ms_max": 1.5},
         "machine": machine_info(),
     }
     print(f"one decision, {N_SKILLS} skills x {HORIZON} steps x {SAMPLES} samples, latent {LATENT}:")
@@ -145,6 +201,9 @@ def main() -> None:
     print(f"  per-skill  (Composer.decide, no stacking)    {per_ms:8.3f} ms   ({per_ms / vec_ms:.1f}x slower)")
     print(f"  naive loop (per skill, per sample, torch)    {naive_ms:8.3f} ms   ({naive_ms / vec_ms:.1f}x slower)")
     print(f"ratio naive/vectorised = {out['ratio']:.1f}x (target >= 10x); vectorised {vec_ms:.2f} ms (target < 5 ms)")
+    print(f"outcome models {outcome_ms:.3f} ms idle, {outcome_loaded:.3f} ms loaded (target <= 1 ms); "
+          f"step models {vec_ms:.3f} ms idle, {step_loaded:.3f} ms loaded (target <= 1.5 ms); "
+          f"step models with torch's default threads under load {default_loaded:.3f} ms")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=2))

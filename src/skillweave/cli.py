@@ -18,6 +18,7 @@ INSPECTORS: dict[str, tuple[str, str]] = {
     "trace": ("skillweave.compose.inspect_trace", "plot a saved composer trace (Fig 16 style)"),
     "gse": ("skillweave.scoring.inspect", "Goal Score Estimator diagnostics on held-out demonstrations"),
     "dynamics": ("skillweave.dynamics.inspect", "n-step latent dynamics error and decoded futures"),
+    "selection": ("skillweave.compose.inspect_selection", "decision agreement and outcome calibration of a run"),
 }
 
 

@@ -125,3 +125,19 @@ def test_selection_report_agreement_and_calibration(learned):
     # the insert after a wrong grasp: observed to fail every time, and predicted to
     ins = rep1.per_skill["insert"].summary()
     assert ins["observed_failure"] == 1.0 and ins["predicted_failure"] > 0.9
+
+
+def test_inspect_selection_prints_the_diagnostic(learned, tmp_path, capsys):
+    from skillweave.cli import main
+
+    models, init = learned
+    c = composer(models, init, "outcome", 2)
+    rep = selection_report(c, GraspWorld(), [300])
+    (tmp_path / "r.json").write_text(__import__("json").dumps({"selection": rep.to_dict()}))
+    c.run(GraspWorld(), seed=300).to_json(tmp_path / "t.json")
+    assert main(["inspect", "selection", str(tmp_path / "r.json"), "--trace", str(tmp_path / "t.json")]) == 0
+    out = capsys.readouterr().out
+    assert "decision agreement 1.000" in out and "grasp_right" in out and "greedy" in out
+    (tmp_path / "bad.json").write_text("{}")
+    assert main(["inspect", "selection", str(tmp_path / "bad.json")]) == 2  # one error line, no traceback
+    assert "no 'selection' block" in capsys.readouterr().err
