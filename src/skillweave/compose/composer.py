@@ -236,70 +236,98 @@ class Composer:
 
     # -- execution --------------------------------------------------------------------------------------
     def run(self, env: gym.Env, seed: int | None = None, options: dict[str, Any] | None = None) -> Trace:
-        """Compose skills in ``env`` from a reset until the goal, a failure, or the activation budget."""
-        cfg = self.config
+        """Compose skills in ``env`` from a reset until the goal, a failure, or the activation budget.
+
+        Success rule: the episode succeeded only if the environment terminated with a truthy
+        ``info["success"]``. A termination without that key is ``stop_reason="environment terminated
+        (success unknown)"`` and ``success=False``: an environment that ends on failure must not read as
+        goal reached.
+
+        Faults that end the episode (the scorer or ``env.step`` raises, a NaN/inf observation, no
+        applicable skill with ``no_applicable="error"``, ...) are raised, but the trace so far is kept:
+        it is attached to the exception as ``exc.trace``, with ``stop_reason`` ``"fault: ..."`` and a
+        ``faults`` entry of status ``"error"`` naming the decision (and skill, when one was running).
+        """
         rng = np.random.default_rng(seed)
         obs, _ = env.reset(seed=seed, options=options)
         self.check_skills(obs)
         trace = Trace(skills=[s.name for s in self.skills], seed=seed)
+        cfg = self.config
         by_name = {s.name: s for s in self.skills}
         cooldown: dict[str, int] = {}
         n_faults: dict[str, int] = defaultdict(int)
-        for k in range(cfg.max_activations):
-            exclude = {n for n, c in cooldown.items() if c > 0}
-            dec = self.decide(obs, rng, exclude)
-            record = DecisionRecord(
-                index=k,
-                state=dec.state.tolist(),
-                applicable=dec.applicable,
-                scores=dec.scores,
-                predicted={n: p[:, -1, :].mean(axis=0).tolist() for n, p in dec.predicted.items()},
-                predicted_std={n: p[:, -1, :].std(axis=0).tolist() for n, p in dec.predicted.items()},
-                chosen=dec.chosen,
-                errors=dec.errors,
-            )
-            trace.decisions.append(record)
-            for n in list(cooldown):
-                cooldown[n] -= 1
-            if dec.chosen is None:
-                why = dec.errors or "every initiation set is false"
-                msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {why}"
-                if cfg.no_applicable == "error":
-                    raise NoApplicableSkillError(msg)
-                trace.stop_reason = "no applicable skill"
-                log.info(msg)
-                return trace
-            skill = by_name[dec.chosen]
-            obs, reward, terminated, truncated, info = run_activation(
-                skill, env, obs, rng, cfg.max_steps_per_activation
-            )
-            res = skill.result()
-            record.outcome = Outcome(
-                status=res.status.value,
-                steps=res.steps,
-                state_after=self.encode(obs).tolist(),
-                reward=reward,
-                message=res.message,
-            )
-            if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
-                trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
-                                     "message": res.message})
-                log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
-                            skill.name, res.status.value, k, res.message)
-                n_faults[skill.name] += 1
-                if cfg.fault_cooldown is None:
-                    cooldown[skill.name] = 10**9
-                else:
-                    cooldown[skill.name] = round(cfg.fault_cooldown * cfg.fault_backoff ** (n_faults[skill.name] - 1))
-            if terminated:
-                trace.success = bool(info.get("success", True))
-                trace.stop_reason = "goal reached" if trace.success else "environment terminated (failure)"
-                return trace
-            if truncated:
-                trace.stop_reason = "environment truncated"
-                return trace
-        trace.stop_reason = "activation budget spent"
-        return trace
+        k = 0
+        try:
+            for k in range(cfg.max_activations):
+                exclude = {n for n, c in cooldown.items() if c > 0}
+                dec = self.decide(obs, rng, exclude)
+                record = DecisionRecord(
+                    index=k,
+                    state=dec.state.tolist(),
+                    applicable=dec.applicable,
+                    scores=dec.scores,
+                    predicted={n: p[:, -1, :].mean(axis=0).tolist() for n, p in dec.predicted.items()},
+                    predicted_std={n: p[:, -1, :].std(axis=0).tolist() for n, p in dec.predicted.items()},
+                    chosen=dec.chosen,
+                    errors=dec.errors,
+                )
+                trace.decisions.append(record)
+                for n in list(cooldown):
+                    cooldown[n] -= 1
+                if dec.chosen is None:
+                    why = dec.errors or "every initiation set is false"
+                    msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {why}"
+                    if cfg.no_applicable == "error":
+                        raise NoApplicableSkillError(msg)
+                    trace.stop_reason = "no applicable skill"
+                    log.info(msg)
+                    return trace
+                skill = by_name[dec.chosen]
+                obs, reward, terminated, truncated, info = run_activation(
+                    skill, env, obs, rng, cfg.max_steps_per_activation
+                )
+                res = skill.result()
+                record.outcome = Outcome(
+                    status=res.status.value,
+                    steps=res.steps,
+                    state_after=self.encode(obs).tolist(),
+                    reward=reward,
+                    message=res.message,
+                )
+                if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
+                    trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
+                                         "message": res.message})
+                    log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
+                                skill.name, res.status.value, k, res.message)
+                    n_faults[skill.name] += 1
+                    if cfg.fault_cooldown is None:
+                        cooldown[skill.name] = 10**9
+                    else:
+                        backoff = cfg.fault_backoff ** (n_faults[skill.name] - 1)
+                        cooldown[skill.name] = round(cfg.fault_cooldown * backoff)
+                if terminated:
+                    trace.success = bool(info.get("success", False))
+                    if "success" not in info:
+                        trace.stop_reason = "environment terminated (success unknown)"
+                    else:
+                        trace.stop_reason = "goal reached" if trace.success else "environment terminated (failure)"
+                    return trace
+                if truncated:
+                    trace.stop_reason = "environment truncated"
+                    return trace
+            trace.stop_reason = "activation budget spent"
+            return trace
+        except Exception as e:
+            last = trace.decisions[-1] if trace.decisions else None
+            # Decision k was recorded but has no outcome: its skill was running when the fault hit.
+            running = last.chosen if last is not None and last.index == k and last.outcome is None else None
+            trace.stop_reason = f"fault: {type(e).__name__}: {e}"
+            trace.faults.append({"decision": k, "skill": running, "status": "error",
+                                 "message": f"{type(e).__name__}: {e}"})
+            e.trace = trace  # type: ignore[attr-defined]
+            e.add_note(f"skillweave: the composer trace up to this fault ({len(trace.decisions)} decisions) "
+                       "is attached as exc.trace")
+            raise
 
 
 def run_activation(
@@ -308,7 +336,9 @@ def run_activation(
     """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
 
     Steps until β_ω fires, the skill ends itself, the environment ends, or ``max_steps``; a skill that
-    raises or produces NaN ends with ``FAILURE`` and the reason in its result. Returns the last
+    raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in its result. An episode
+    that ends counts as the skill's ``SUCCESS`` only with a truthy ``info["success"]``. If ``env.step``
+    raises, the skill is finished with ``FAILURE`` and the exception propagates. Returns the last
     ``(obs, summed reward, terminated, truncated, info)``; read the outcome from ``skill.result()``.
     """
     skill.on_selected(obs, rng)
@@ -321,13 +351,22 @@ def run_activation(
         except Exception as e:  # a faulty skill is recorded; the composer carries on without it
             skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
             return obs, total, terminated, truncated, info
-        obs, r, terminated, truncated, info = env.step(action)
+        try:
+            obs, r, terminated, truncated, info = env.step(action)
+        except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
+            skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
+            raise
         total += float(r)
         if skill.result().status is not SkillStatus.RUNNING:
             break
         if terminated or truncated:
-            ok = info.get("success", terminated)
-            skill.finish(SkillStatus.SUCCESS if ok else SkillStatus.FAILURE, "environment episode ended")
+            # Success only on a truthy info["success"]; an episode that ends without it is not a success.
+            if "success" not in info:
+                skill.finish(SkillStatus.FAILURE, "environment episode ended (success unknown: no info['success'])")
+            elif info["success"]:
+                skill.finish(SkillStatus.SUCCESS, "environment episode ended")
+            else:
+                skill.finish(SkillStatus.FAILURE, "environment episode ended (failure)")
             break
         try:
             p = skill.pterm(obs)

@@ -111,8 +111,8 @@ class Skill(ABC):
                 f"{self.observation_space} (got {_describe(obs)}); fix observe() or the declared space"
             )
         action = self.act(obs)
-        if _has_nan(action):
-            raise FloatingPointError(f"skill {self.name!r} produced a NaN action")
+        if _has_non_finite(action):
+            raise FloatingPointError(f"skill {self.name!r} produced a non-finite (NaN or inf) action")
         if not self.action_space.contains(_as_space_sample(action, self.action_space)):
             raise SkillSpaceError(
                 f"skill {self.name!r}: act() returned {_describe(action)} outside its action_space "
@@ -154,12 +154,13 @@ def _as_space_sample(x: Any, space: gym.Space) -> Any:
     return x
 
 
-def _has_nan(x: Any) -> bool:
+def _has_non_finite(x: Any) -> bool:
+    # +-inf is as unusable as NaN: a Box with infinite bounds would accept it and the simulator blow up.
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError):
         return False
-    return bool(np.isnan(arr).any())
+    return not bool(np.isfinite(arr).all())
 
 
 def _describe(x: Any) -> str:
