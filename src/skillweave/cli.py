@@ -21,13 +21,42 @@ INSPECTORS: dict[str, tuple[str, str]] = {
 }
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (``--seeds 0`` or ``-3`` would run nothing or crash late)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer (>= 1), got {value}")
+    return value
+
+
+def check_out_dir(out: Path) -> str | None:
+    """Why ``out`` cannot hold a run's outputs (``None`` if it can): checked before any work starts.
+
+    Creates the folder if missing and writes then removes a probe file, so a read-only folder is found
+    now and not after the run has computed.
+    """
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is an existing file, not a folder"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".skillweave-write-probe"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        return f"--out {out} is not writable: {e.strerror or e}"
+    return None
+
+
 def _backend(args: argparse.Namespace) -> SweepBackend:
     return SweepBackend(kind=args.backend, workers=args.workers, address=args.ray_address)
 
 
 def _add_backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=["local", "ray"], default="local", help="where sweep cells run")
-    p.add_argument("--workers", type=int, default=None, help="local worker processes (default: all cores)")
+    p.add_argument("--workers", type=positive_int, default=None, help="local worker processes (default: all cores)")
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)")
 
 
@@ -44,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="reproduce a thesis table/figure: writes NAME.json + PNGs")
     rep.add_argument("name", choices=sorted(EXPERIMENTS))
     rep.add_argument("--quick", action="store_true", help="fewer seeds/trials, the same models and code")
-    rep.add_argument("--seeds", type=int, default=None, help="override the number of evaluation seeds")
+    rep.add_argument("--seeds", type=positive_int, default=None, help="override the number of evaluation seeds")
     rep.add_argument("--out", type=Path, default=None, help="output folder (default: outputs/NAME)")
     _add_backend_args(rep)
 
@@ -61,8 +90,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     console = Console()
+    if args.command in ("demo", "reproduce"):
+        args.out = args.out or Path("outputs") / args.name
+        problem = check_out_dir(args.out)
+        if problem:
+            parser.error(problem)  # exits 2 with the usage line, before any model is trained
     if args.command == "list":
         for e in EXPERIMENTS.values():
             console.print(f"[bold]{e.name:22s}[/bold] {e.summary}")
@@ -74,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "reproduce":
         module = get_experiment(args.name)
         config = module.make_config(quick=args.quick, seeds=args.seeds)
-        out = args.out or Path("outputs") / args.name
+        out = args.out
         t0 = time.perf_counter()
         module.run(config, out, _backend(args))
         console.print(f"[green]{args.name}[/green] done in {time.perf_counter() - t0:.1f}s -> {out}")
