@@ -279,6 +279,20 @@ class MLPDynamics:
                     f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
                     f"{ref.shape}, model.safetensors has {got}"
                 )
+        # A (1,)-shaped stat would broadcast over every dimension and silently mispredict.
+        for name in ("in_mean", "in_std", "out_scale"):
+            got = tuple(t[name].shape) if name in t else "missing"
+            if got != (m.latent_dim,):
+                raise InvalidInputError(
+                    f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
+                    f"({m.latent_dim},), model.safetensors has {got}"
+                )
+        for name in ("in_std", "out_scale"):
+            if not bool((t[name] > 0).all()):
+                raise InvalidInputError(
+                    f"MLPDynamics checkpoint {directory}: {name} in model.safetensors must be > 0, "
+                    f"min is {float(t[name].min())}"
+                )
         m.weights = [t[f"w{i}"].numpy() for i in range(len(m.weights))]
         m.biases = [t[f"b{i}"].numpy() for i in range(len(m.biases))]
         m.in_mean, m.in_std, m.out_scale = (t[k].numpy() for k in ("in_mean", "in_std", "out_scale"))

@@ -13,7 +13,7 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import make_decoder, make_encoder
-from skillweave.networks.checkpoint import load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -163,7 +163,7 @@ class VAE:
         d = Path(directory)
         cfg, _, tensors, stats = load_model(d, "VAE", VAEConfig)
         vae = cls(cfg)
-        vae.norm = FeatureNormalizer.from_dict(stats)
+        vae.norm = FeatureNormalizer.from_dict(stats, str(d / NORMALIZATION_FILE))
         vae.net = _VAENet(cfg, vae.norm.in_shape)
         load_state_strict(vae.net, tensors, f"VAE checkpoint {d}")
         vae.net.eval()

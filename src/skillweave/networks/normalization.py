@@ -81,8 +81,39 @@ class FeatureNormalizer:
         return {"frame_shape": list(self.frame_shape), "mean": self.mean.tolist(), "std": self.std.tolist()}
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> FeatureNormalizer:
-        return cls(tuple(d["frame_shape"]), np.asarray(d["mean"], np.float32), np.asarray(d["std"], np.float32))
+    def from_dict(cls, d: Any, where: str = "normalisation stats") -> FeatureNormalizer:
+        """Stats written by :meth:`to_dict`, validated: ``where`` (file and entry) names the culprit.
+
+        ``frame_shape`` must be positive integers; ``mean``/``std`` one finite value per channel (images)
+        or per dimension (vectors), ``std > 0``. Anything else would broadcast or divide by zero into
+        shifted or NaN outputs, so it is an :class:`InvalidInputError`.
+        """
+        if not isinstance(d, dict) or not {"frame_shape", "mean", "std"} <= set(d):
+            got = sorted(d) if isinstance(d, dict) else type(d).__name__
+            raise InvalidInputError(f"{where}: expected an object with frame_shape, mean, std; got {got}")
+        shape = d["frame_shape"]
+        if (not isinstance(shape, list) or len(shape) not in (1, 3)
+                or not all(isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in shape)):
+            raise InvalidInputError(f"{where}: frame_shape must be [D] or [H, W, C] positive integers, got {shape!r}")
+        n = shape[-1] if len(shape) == 3 else shape[0]
+        stats = {}
+        for key in ("mean", "std"):
+            try:
+                v = np.asarray(d[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InvalidInputError(f"{where}: {key} must be a list of numbers, got {d[key]!r}") from None
+            if v.shape != (n,):
+                raise InvalidInputError(
+                    f"{where}: {key} has shape {v.shape}, frame_shape {shape} needs ({n},) (one per "
+                    + ("channel)" if len(shape) == 3 else "dimension)")
+                )
+            if not np.isfinite(v).all():
+                raise InvalidInputError(f"{where}: {key} holds NaN/inf")
+            stats[key] = v.astype(np.float32)
+        if (stats["std"] <= 0).any():
+            raise InvalidInputError(f"{where}: std must be > 0, got {stats['std'].min()} at index "
+                                    f"{int(np.argmin(stats['std']))}")
+        return cls(tuple(shape), stats["mean"], stats["std"])
 
 
 def _image_float(x: np.ndarray) -> np.ndarray:

@@ -212,7 +212,9 @@ class GoalScoreEstimator:
         """Load a checkpoint written by :meth:`save`; a config that does not match the weights is an error."""
         d = Path(directory)
         cfg, _, tensors, stats = load_model(d, "GoalScoreEstimator", GSEConfig)
-        norms = [FeatureNormalizer.from_dict(x) for x in stats]
+        if not isinstance(stats, list):
+            raise InvalidInputError(f"{d / NORMALIZATION_FILE} must hold a list of per-feature stats")
+        norms = [FeatureNormalizer.from_dict(x, f"{d / NORMALIZATION_FILE} [{i}]") for i, x in enumerate(stats)]
         if len(norms) != len(cfg.feature_keys):
             raise InvalidInputError(
                 f"{d}: {NORMALIZATION_FILE} has stats for {len(norms)} features, config names {len(cfg.feature_keys)}"

@@ -126,6 +126,13 @@ class DMPModel:
             raise InvalidInputError(
                 f"DMP checkpoint {directory}: weights have shape {w.shape}, config implies {m._dmp.get_weights().shape}"
             )
+        for name in ("demo_start", "demo_goal"):
+            got = tuple(t[name].shape) if name in t else "missing"
+            if got != (m.n_dims,):
+                raise InvalidInputError(
+                    f"DMP checkpoint {directory}: {name} has shape {got}, "
+                    f"config n_dims={m.n_dims} implies ({m.n_dims},)"
+                )
         m._dmp.set_weights(w)
         m.demo_start, m.demo_goal = t["demo_start"].numpy(), t["demo_goal"].numpy()
         m.fitted = True

@@ -31,7 +31,7 @@ from skillweave.networks import (
     mdn_nll,
     mdn_sample,
 )
-from skillweave.networks.checkpoint import load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -238,7 +238,9 @@ class NeuralPolicy:
         d = Path(directory)
         cfg, _, tensors, stats = load_model(d, "NeuralPolicy", NeuralPolicyConfig)
         pol = cls(cfg)
-        pol.norms = {k: FeatureNormalizer.from_dict(v) for k, v in stats.items()}
+        if not isinstance(stats, dict):
+            raise InvalidInputError(f"{d / NORMALIZATION_FILE} must map feature names to stats")
+        pol.norms = {k: FeatureNormalizer.from_dict(v, f"{d / NORMALIZATION_FILE} [{k!r}]") for k, v in stats.items()}
         pol.net = pol._build()
         load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}")
         pol.net.eval()
