@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from skillweave.core.validation import InvalidInputError
+
 
 @dataclass
 class Outcome:
@@ -82,24 +84,123 @@ class Trace:
         return text
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> Trace:
-        decisions = []
-        for r in d["decisions"]:
-            r = dict(r)
-            out = r.pop("outcome")
-            decisions.append(DecisionRecord(**r, outcome=Outcome(**out) if out else None))
+    def from_dict(cls, d: Any, where: str = "trace") -> Trace:
+        """Rebuild a trace from :meth:`to_dict` output, checking every field's type.
+
+        A wrongly shaped document is an :class:`InvalidInputError` naming ``where`` and the field path
+        (e.g. ``decisions[3].outcome.steps``), never a ``KeyError`` or ``TypeError`` from inside.
+        """
+        _expect(d, dict, where, "the document")
+        for key in ("skills", "decisions", "success"):
+            if key not in d:
+                raise InvalidInputError(f"{where}: missing field {key!r} (not a trace written by Trace.to_json?)")
+        skill_list = _expect(d["skills"], list, where, "skills")
+        skills = [_expect(n, str, where, f"skills[{i}]") for i, n in enumerate(skill_list)]
+        records = _expect(d["decisions"], list, where, "decisions")
+        decisions = [_decision(r, where, f"decisions[{i}]") for i, r in enumerate(records)]
+        faults = _expect(d.get("faults", []), list, where, "faults")
+        for i, f in enumerate(faults):
+            _expect(f, dict, where, f"faults[{i}]")
+        seed = d.get("seed")
+        if seed is not None:
+            _expect(seed, int, where, "seed")
         return cls(
-            skills=list(d["skills"]),
+            skills=skills,
             decisions=decisions,
-            success=bool(d["success"]),
-            stop_reason=d.get("stop_reason", ""),
-            faults=list(d.get("faults", [])),
-            seed=d.get("seed"),
+            success=_expect(d["success"], bool, where, "success"),
+            stop_reason=_expect(d.get("stop_reason", ""), str, where, "stop_reason"),
+            faults=list(faults),
+            seed=seed,
         )
 
     @classmethod
     def load(cls, path: str | Path) -> Trace:
-        return cls.from_dict(json.loads(Path(path).read_text()))
+        """Read a trace JSON; unreadable, invalid or wrongly shaped files raise InvalidInputError naming it."""
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            raise InvalidInputError(f"{path} is not valid JSON: {e}") from e
+        except OSError as e:
+            raise InvalidInputError(f"cannot read trace {path}: {e.strerror or e}") from e
+        return cls.from_dict(doc, where=str(path))
+
+
+_JSON_TYPE = {dict: "an object", list: "a list", str: "a string", int: "an integer", bool: "true/false",
+              float: "a number"}
+
+
+def _expect(value: Any, kind: type, where: str, field_path: str) -> Any:
+    # bool is an int subclass and int is accepted where a float is expected (JSON has one number type).
+    if kind is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    elif kind is int:
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, kind)
+    if not ok:
+        raise InvalidInputError(
+            f"{where}: field {field_path} must be {_JSON_TYPE[kind]}, got {type(value).__name__} {value!r:.60}"
+        )
+    return float(value) if kind is float else value
+
+
+def _floats(value: Any, where: str, field_path: str) -> list[float]:
+    items = _expect(value, list, where, field_path)
+    return [_expect(x, float, where, f"{field_path}[{i}]") for i, x in enumerate(items)]
+
+
+def _decision(r: Any, where: str, at: str) -> DecisionRecord:
+    _expect(r, dict, where, at)
+    fields = ("index", "state", "applicable", "scores", "predicted", "predicted_std", "chosen")
+    for key in fields:
+        if key not in r:
+            raise InvalidInputError(f"{where}: missing field {at}.{key}")
+    unknown = sorted(set(r) - {*fields, "errors", "outcome"})
+    if unknown:
+        raise InvalidInputError(f"{where}: unknown field(s) {unknown} in {at}")
+    chosen = r["chosen"]
+    if chosen is not None:
+        _expect(chosen, str, where, f"{at}.chosen")
+    scores = {
+        _expect(k, str, where, f"{at}.scores"): (None if v is None else _expect(v, float, where, f"{at}.scores.{k}"))
+        for k, v in _expect(r["scores"], dict, where, f"{at}.scores").items()
+    }
+    out = r.get("outcome")
+    return DecisionRecord(
+        index=_expect(r["index"], int, where, f"{at}.index"),
+        state=_floats(r["state"], where, f"{at}.state"),
+        applicable={k: _expect(v, bool, where, f"{at}.applicable.{k}")
+                    for k, v in _expect(r["applicable"], dict, where, f"{at}.applicable").items()},
+        scores=scores,
+        predicted={k: _floats(v, where, f"{at}.predicted.{k}")
+                   for k, v in _expect(r["predicted"], dict, where, f"{at}.predicted").items()},
+        predicted_std={k: _floats(v, where, f"{at}.predicted_std.{k}")
+                       for k, v in _expect(r["predicted_std"], dict, where, f"{at}.predicted_std").items()},
+        chosen=chosen,
+        errors={k: _expect(v, str, where, f"{at}.errors.{k}")
+                for k, v in _expect(r.get("errors", {}), dict, where, f"{at}.errors").items()},
+        outcome=None if out is None else _outcome(out, where, f"{at}.outcome"),
+    )
+
+
+def _outcome(o: Any, where: str, at: str) -> Outcome:
+    _expect(o, dict, where, at)
+    for key in ("status", "steps", "state_after"):
+        if key not in o:
+            raise InvalidInputError(f"{where}: missing field {at}.{key}")
+    unknown = sorted(set(o) - {"status", "steps", "state_after", "reward", "message", "score_after"})
+    if unknown:
+        raise InvalidInputError(f"{where}: unknown field(s) {unknown} in {at}")
+    score_after = o.get("score_after")
+    return Outcome(
+        status=_expect(o["status"], str, where, f"{at}.status"),
+        steps=_expect(o["steps"], int, where, f"{at}.steps"),
+        state_after=_floats(o["state_after"], where, f"{at}.state_after"),
+        reward=_expect(o.get("reward", 0.0), float, where, f"{at}.reward"),
+        message=_expect(o.get("message", ""), str, where, f"{at}.message"),
+        score_after=None if score_after is None else _expect(score_after, float, where, f"{at}.score_after"),
+    )
 
 
 def _json_default(x: Any) -> Any:
