@@ -11,9 +11,14 @@ import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from tqdm.auto import tqdm
+
+from skillweave.sweep_cache import CellCache, cell_key
+
+LOOPBACK = "127.0.0.1"
 
 
 @dataclass(frozen=True)
@@ -42,32 +47,64 @@ def run_cells(
     cells: Sequence[dict[str, Any]],
     backend: SweepBackend | None = None,
     desc: str = "sweep",
+    cache_dir: str | Path | None = None,
 ) -> list[Any]:
-    """Run ``fn(**cell)`` for every cell and return the results in cell order."""
+    """Run ``fn(**cell)`` for every cell and return the results in cell order.
+
+    With ``cache_dir`` each cell's result is stored there as soon as it finishes
+    (:class:`~skillweave.sweep_cache.CellCache`: JSON + safetensors, keyed by ``fn``'s qualified name and
+    the cell's arguments), and cells already stored are not run again, so a sweep killed halfway
+    resumes where it stopped. A torn or corrupt entry is recomputed.
+    """
     backend = backend or SweepBackend()
     if not cells:
         return []
-    if backend.kind == "ray":
-        return _run_ray(fn, cells, backend, desc)
-    workers = backend.workers or os.cpu_count() or 1
-    workers = min(workers, len(cells))
-    bar = tqdm(total=len(cells), desc=desc, disable=not backend.progress, leave=False)
-    try:
+    results: list[Any] = [None] * len(cells)
+    todo = list(range(len(cells)))
+    store: Callable[[int, Any], None] = results.__setitem__
+    if cache_dir is not None:
+        cache = CellCache(cache_dir)
+        keys = [cell_key(fn, c) for c in cells]
+        todo = []
+        for i, k in enumerate(keys):
+            hit, value = cache.lookup(k, fn)
+            if hit:
+                results[i] = value
+            else:
+                todo.append(i)
+
+        def store(i: int, value: Any) -> None:
+            cache.put(keys[i], fn, value)
+            results[i] = value
+
+    if todo:
+        pending = [(i, cells[i]) for i in todo]
+        if backend.kind == "ray":
+            _run_ray(fn, pending, backend, desc, store)
+        else:
+            _run_local(fn, pending, backend, desc, store)
+    return results
+
+
+def _run_local(
+    fn: Callable[..., Any],
+    cells: list[tuple[int, dict[str, Any]]],
+    backend: SweepBackend,
+    desc: str,
+    store: Callable[[int, Any], None],
+) -> None:
+    workers = min(backend.workers or os.cpu_count() or 1, len(cells))
+    with tqdm(total=len(cells), desc=desc, disable=not backend.progress, leave=False) as bar:
         if workers <= 1:
-            out = []
-            for c in cells:
-                out.append(fn(**c))
+            for i, c in cells:
+                store(i, fn(**c))
                 bar.update()
-            return out
-        results: list[Any] = [None] * len(cells)
+            return
         with ProcessPoolExecutor(max_workers=workers, initializer=_limit_threads) as pool:
-            futures = {pool.submit(fn, **c): i for i, c in enumerate(cells)}
+            futures = {pool.submit(fn, **c): i for i, c in cells}
             for fut in as_completed(futures):
-                results[futures[fut]] = fut.result()
+                store(futures[fut], fut.result())
                 bar.update()
-        return results
-    finally:
-        bar.close()
 
 
 def _limit_threads() -> None:
@@ -81,31 +118,56 @@ def _limit_threads() -> None:
         pass
 
 
-def _run_ray(fn: Callable[..., Any], cells: Sequence[dict[str, Any]], backend: SweepBackend, desc: str) -> list:
+def _loopback_ray_init(ray: Any, **kwargs: Any) -> None:
+    """Start a local Ray instance whose servers listen on 127.0.0.1 only.
+
+    ``ray.init(_node_ip_address="127.0.0.1")`` alone is not enough on Linux: Ray replaces a loopback
+    node address by the machine's routable IP, and its GCS/raylet gRPC servers then listen on every
+    interface. With ``ENABLE_RAY_CLUSTER`` off (what ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0`` sets at
+    import) the node address stays 127.0.0.1 and the servers bind to loopback, which is checked below.
+    """
+    from ray._private import ray_constants
+
+    saved = ray_constants.ENABLE_RAY_CLUSTER
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    try:
+        ctx = ray.init(**kwargs, _node_ip_address=LOOPBACK, include_dashboard=False)
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = saved
+    ip = ctx.address_info.get("node_ip_address")
+    if ip != LOOPBACK:
+        ray.shutdown()
+        raise RuntimeError(f"the local Ray instance came up on {ip}, not {LOOPBACK}; refusing to run on it")
+
+
+def _run_ray(
+    fn: Callable[..., Any],
+    cells: list[tuple[int, dict[str, Any]]],
+    backend: SweepBackend,
+    desc: str,
+    store: Callable[[int, Any], None],
+) -> None:
     import ray
 
     if not ray.is_initialized():
         address = backend.address or os.environ.get("RAY_ADDRESS")
-        kwargs: dict[str, Any] = {"ignore_reinit_error": True, "log_to_driver": False}
         if address:
-            kwargs["address"] = address
+            ray.init(address=address, ignore_reinit_error=True, log_to_driver=False)
         else:
-            kwargs.update(num_cpus=backend.workers or os.cpu_count(), include_dashboard=False)
-        ray.init(**kwargs)
+            _loopback_ray_init(
+                ray, num_cpus=backend.workers or os.cpu_count(), ignore_reinit_error=True, log_to_driver=False
+            )
 
     def _call(cell: dict[str, Any]) -> Any:
         _limit_threads()
         return fn(**cell)
 
     remote = ray.remote(_call)
-    refs = [remote.remote(c) for c in cells]
-    index = {r: i for i, r in enumerate(refs)}
-    results: list[Any] = [None] * len(cells)
-    pending = list(refs)
+    index = {remote.remote(c): i for i, c in cells}
+    pending = list(index)
     with tqdm(total=len(cells), desc=f"{desc} (ray)", disable=not backend.progress, leave=False) as bar:
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for r in done:
-                results[index[r]] = ray.get(r)
+                store(index[r], ray.get(r))
                 bar.update()
-    return results
