@@ -76,8 +76,10 @@ def test_old_checkpoint_without_hash_loads_with_a_warning(tmp_path):
     cfg = json.loads((tmp_path / "g" / "config.json").read_text())
     del cfg[WEIGHTS_HASH_KEY], cfg["normalization_sha256"]
     (tmp_path / "g" / "config.json").write_text(json.dumps(cfg))
-    with pytest.warns(UserWarning, match="no weights_sha256"):
+    with pytest.warns(UserWarning) as caught:
         again = GoalScoreEstimator.load(tmp_path / "g")
+    said = " | ".join(str(w.message) for w in caught)
+    assert "no weights_sha256" in said and "no normalization_sha256" in said
     np.testing.assert_allclose(again.score(x), gse.score(x), atol=1e-6)
 
 
