@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from skillweave.compose import Composer, ComposerConfig, NoApplicableSkillError, Trace
+from skillweave.compose.baselines import SMDPQLearner, run_fixed_policy
 from skillweave.core import IdentityEncoder, InvalidInputError, Skill
 from skillweave.envs.random_walk import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
@@ -187,3 +188,16 @@ def test_no_applicable_skill_error_carries_the_trace():
     c = Composer([_Never("n", push=1.0, pred=1.0)], _Progress(), IdentityEncoder(), ComposerConfig(n_samples=2))
     trace = _fault_trace(c, _Push(), NoApplicableSkillError, "no applicable skill")
     assert len(trace.decisions) == 1 and trace.decisions[0].chosen is None
+
+
+@pytest.mark.parametrize("report_success", [False, True])
+def test_baselines_do_not_count_a_silent_termination_as_success(report_success):
+    env = _LeftOnly(report_success=report_success)
+    stats = run_fixed_policy(env, make_thesis_skills(5), lambda s, rng: 0, seed=0,
+                             max_activations=5, max_steps_per_activation=10)
+    assert stats.activations == 1 and stats.success is False
+    learner = SMDPQLearner(7, make_thesis_skills(5))
+    assert learner.train_episode(_LeftOnly(report_success=report_success), seed=0).success is False
+    # and the real goal still counts: the walk's own info["success"] is read
+    assert run_fixed_policy(RandomWalkEnv(5), make_thesis_skills(5), lambda s, rng: 0, seed=0,
+                            max_activations=50, max_steps_per_activation=200).success

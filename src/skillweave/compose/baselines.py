@@ -42,7 +42,8 @@ def run_fixed_policy(
         obs, _, terminated, truncated, info = run_activation(skill, env, obs, rng, max_steps_per_activation)
         steps += skill.result().steps
         if terminated or truncated:
-            return EpisodeStats(k + 1, steps, bool(info.get("success", terminated)) and not truncated)
+            # The composer's rule: success only on a truthy info["success"], never inferred from termination.
+            return EpisodeStats(k + 1, steps, bool(info.get("success", False)) and not truncated)
     return EpisodeStats(max_activations, steps, False)
 
 
@@ -92,7 +93,7 @@ class SMDPQLearner:
             self.q[s, o] += cfg.alpha * (target - self.q[s, o])
             s = s2
             if terminated or truncated:
-                return EpisodeStats(k + 1, steps, bool(info.get("success", terminated)))
+                return EpisodeStats(k + 1, steps, bool(info.get("success", False)))
         return EpisodeStats(cfg.max_activations, steps, False)
 
     def evaluate(self, env: gym.Env, seeds: Sequence[int]) -> float:
