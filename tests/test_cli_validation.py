@@ -65,3 +65,13 @@ def test_writable_out_is_created_and_left_clean(tmp_path):
     out = tmp_path / "a" / "b"
     assert check_out_dir(out) is None
     assert out.is_dir() and not list(out.iterdir())
+
+
+def test_inspect_on_a_bad_checkpoint_is_one_line_exit_2(tmp_path, capsys):
+    (tmp_path / "gse").mkdir()
+    (tmp_path / "gse" / "config.json").write_text("{ torn")
+    (tmp_path / "gse" / "model.safetensors").write_bytes(b"\x00" * 8)
+    code = main(["inspect", "gse", "--model", str(tmp_path / "gse"), "--episodes", str(tmp_path / "none")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert f"{tmp_path / 'gse' / 'config.json'} is not valid JSON" in err

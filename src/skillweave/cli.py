@@ -10,6 +10,7 @@ from pathlib import Path
 
 from rich.console import Console
 
+from skillweave.core.validation import InvalidInputError
 from skillweave.experiments.registry import EXPERIMENTS, get_experiment
 from skillweave.sweep import SweepBackend
 
@@ -118,7 +119,11 @@ def main(argv: list[str] | None = None) -> int:
         if getattr(args, "_missing", False):
             console.print(f"[red]inspect {args.what} is not available in this build[/red]")
             return 2
-        return int(importlib.import_module(args._inspector).main(args) or 0)
+        try:
+            return int(importlib.import_module(args._inspector).main(args) or 0)
+        except InvalidInputError as e:  # a bad file the user pointed us at: say which, no traceback
+            print(f"error: {e}", file=sys.stderr)
+            return 2
     return 2
 
 
