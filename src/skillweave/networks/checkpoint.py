@@ -78,11 +78,14 @@ def save_checkpoint(directory: str | Path, kind: str, config: dict[str, Any], te
     return d
 
 
-def load_checkpoint(directory: str | Path, kind: str) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
+def load_checkpoint(
+    directory: str | Path, kind: str, untyped_ok: bool = False
+) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
     """Read a checkpoint written by :func:`save_checkpoint`.
 
     Checks the files exist, ``kind`` matches, the weights file's sha256 matches ``config.json`` and every
     floating-point tensor is finite; each failure is an :class:`InvalidInputError` naming the file.
+    ``untyped_ok`` accepts a ``config.json`` without ``kind`` (models saved before they used this module).
     """
     d = Path(directory)
     for name in (CONFIG_FILE, WEIGHTS_FILE):
@@ -91,6 +94,8 @@ def load_checkpoint(directory: str | Path, kind: str) -> tuple[dict[str, Any], d
     config = read_json(d / CONFIG_FILE)
     if not isinstance(config, dict):
         raise InvalidInputError(f"{d / CONFIG_FILE} must hold a JSON object, got {type(config).__name__}")
+    if untyped_ok and "kind" not in config:
+        config["kind"] = kind
     if config.get("kind") != kind:
         raise InvalidInputError(f"checkpoint {d} holds a {config.get('kind')!r}, expected a {kind!r}")
     config.pop("kind")

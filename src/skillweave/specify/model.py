@@ -15,7 +15,6 @@ Variants (§4.7.2): ``full`` (α, β ≠ 0), ``ae`` (β = 0, deterministic encod
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -23,10 +22,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
 from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
+from skillweave.networks.checkpoint import CONFIG_FILE, load_checkpoint, load_state_strict, save_checkpoint
 from skillweave.specify.bezier import bezier_path, fit_control_points
 
 VARIANTS = ("full", "ae", "classifier")
@@ -662,28 +661,25 @@ class SpecificationModel:
 
     # --- persistence -----------------------------------------------------------------------------------
     def save(self, folder: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` into ``folder``."""
-        out = Path(folder)
-        out.mkdir(parents=True, exist_ok=True)
+        """Write ``config.json`` (with the weights' sha256) + ``model.safetensors`` into ``folder``."""
         doc = asdict(self.cfg)
         doc["z_box"] = [self.z_low.tolist(), self.z_high.tolist()]
-        (out / "config.json").write_text(json.dumps(doc, indent=2))
-        save_file({k: v.contiguous() for k, v in self.net.state_dict().items()}, str(out / "model.safetensors"))
-        return out
+        return save_checkpoint(folder, "SpecificationModel", doc, self.net.state_dict())
 
     @classmethod
     def load(cls, folder: str | Path) -> SpecificationModel:
-        """Inverse of :meth:`save`."""
+        """Inverse of :meth:`save`: checks the weights' hash, finiteness and every tensor's shape."""
         folder = Path(folder)
-        if not (folder / "config.json").exists() or not (folder / "model.safetensors").exists():
-            raise InvalidInputError(f"{folder} must hold config.json and model.safetensors")
-        doc = json.loads((folder / "config.json").read_text())
+        doc, tensors = load_checkpoint(folder, "SpecificationModel", untyped_ok=True)
         box = doc.pop("z_box", None)
         doc.setdefault("path_points", 0)  # checkpoints from before path pooling have the Fig 24 classifier
         doc.setdefault("path_layers", [2])  # ... and before conv-3 pooling / z_I dropout became defaults
         doc.setdefault("z_dropout", 0.0)
-        model = cls(SpecificationConfig(**doc))
-        model.net.load_state_dict(load_file(str(folder / "model.safetensors")))
+        try:
+            model = cls(SpecificationConfig(**doc))
+        except TypeError as e:
+            raise InvalidInputError(f"{folder / CONFIG_FILE} has unknown or missing settings: {e}") from e
+        load_state_strict(model.net, tensors, str(folder))
         model.net.eval()
         if box is not None:
             model.z_low, model.z_high = np.array(box[0]), np.array(box[1])
