@@ -102,8 +102,13 @@ def test_outcome_model_save_load_and_bad_checkpoints(fitted, tmp_path):
     assert np.array_equal(a.end, b.end) and np.array_equal(a.status, b.status)
     norm = tmp_path / "om" / "normalization.json"
     norm.write_text(norm.read_text().replace('"delta_scale": [', '"delta_scale": [0.0, '))
-    with pytest.raises(InvalidInputError, match="delta_scale"):
+    with pytest.raises(InvalidInputError, match="normalization.json"):  # edited after saving: the hash differs
         MLPOutcomeModel.load(tmp_path / "om")
+    bad = copy.deepcopy(m)
+    bad.delta_scale = np.zeros_like(bad.delta_scale)  # saved like this: the hash matches, the stats do not
+    bad.save(tmp_path / "bad")
+    with pytest.raises(InvalidInputError, match="delta_scale must be 1 finite values > 0"):
+        MLPOutcomeModel.load(tmp_path / "bad")
 
 
 def test_outcome_model_rejects_non_binary_flags():
