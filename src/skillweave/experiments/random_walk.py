@@ -71,13 +71,18 @@ def composer_for(n_states: int, dyn_noise: float, goal_noise: float, seed: int, 
     )
 
 
-def composed_cell(n_states: int, dyn_noise: float, goal_noise: float, seeds: list[int], cfg: Config) -> list[int]:
-    """Activations needed to reach the goal for each seed (the budget where it was not reached)."""
+def composed_cell(n_states: int, dyn_noise: float, goal_noise: float, seeds: list[int],
+                  cfg: Config) -> list[tuple[int, bool]]:
+    """(activations needed to reach the goal — the budget where it was not reached —, reached) per seed."""
     out = []
     for seed in seeds:
         trace = composer_for(n_states, dyn_noise, goal_noise, seed, cfg).run(RandomWalkEnv(n_states), seed=seed)
-        out.append(trace.n_activations if trace.success else cfg.max_activations)
+        out.append((trace.n_activations if trace.success else cfg.max_activations, bool(trace.success)))
     return out
+
+
+def _acts(chunks: list[list[tuple[int, bool]]]) -> np.ndarray:
+    return np.array([a for c in chunks for a, _ in c], dtype=float)
 
 
 def baseline_cell(n_states: int, mode: str, seeds: list[int], cfg: Config) -> list[tuple[int, bool]]:
@@ -131,8 +136,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                                            seeds=c, cfg=cfg) for c in chunks], backend, "walk19 noisy")
     clean = run_cells(composed_cell, [dict(n_states=19, dyn_noise=0.0, goal_noise=0.0, seeds=c, cfg=cfg)
                                       for c in chunks], backend, "walk19 clean")
-    acts19 = np.concatenate(noisy)
-    acts19_clean = np.concatenate(clean)
+    acts19, acts19_clean = _acts(noisy), _acts(clean)
     trace = composer_for(19, cfg.walk19_noise, cfg.walk19_noise, cfg.seed, cfg).run(RandomWalkEnv(19), seed=cfg.seed)
     trace.to_json(out_dir / f"{NAME}-fig16-trace.json")
     plot_trace(trace, out_dir / f"{NAME}-fig16.png",
@@ -146,8 +150,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     hm_seeds = [cfg.seed + 1000 + i for i in range(cfg.heatmap_seeds)]
     cells = [dict(n_states=N, dyn_noise=p, goal_noise=q, seeds=hm_seeds, cfg=cfg) for p in grid for q in grid]
     res = run_cells(composed_cell, cells, backend, f"walk{N} heatmap")
-    mean_grid = np.array([np.mean(r) for r in res]).reshape(len(grid), len(grid))
-    median_grid = np.array([np.median(r) for r in res]).reshape(len(grid), len(grid))
+    mean_grid = np.array([_acts([r]).mean() for r in res]).reshape(len(grid), len(grid))
+    median_grid = np.array([np.median(_acts([r])) for r in res]).reshape(len(grid), len(grid))
     _plot_heatmap(mean_grid, grid, out_dir / f"{NAME}-fig17.png", N, cfg.heatmap_seeds)
     durations["heatmap"] = time.perf_counter() - t1
     walk100_mean = float(mean_grid[0, 0])
@@ -169,8 +173,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         }
     composed_b = run_cells(composed_cell, [dict(n_states=N, dyn_noise=0.0, goal_noise=0.0, seeds=c, cfg=cfg)
                                            for c in _chunk(b_seeds, 8)], backend, "composed")
-    composed_acts = np.concatenate(composed_b)
-    baselines["composed_eq10"] = {"mean_activations": float(composed_acts.mean()), "success_rate": 1.0}
+    composed_acts = _acts(composed_b)
+    baselines["composed_eq10"] = {"mean_activations": float(composed_acts.mean()),
+                                  "success_rate": float(np.mean([ok for c in composed_b for _, ok in c]))}
     durations["baselines"] = time.perf_counter() - t2
 
     # -- SMDP Q-learning over the same options -----------------------------------------------------------
