@@ -61,6 +61,9 @@ class ComposerConfig:
             that keeps failing is tried less and less often without being banned for good.
         lookahead: L, skills looked ahead (1: greedy Eq. 10; see the module docstring).
         lookahead_samples: samples per skill at every level below the first (the first uses n_samples).
+        lookahead_discount: γ per activation inside the lookahead, V_j(s) = max(G(s), γ E[V_{j-1}(end)]):
+            of two plans reaching the same score the shorter wins, so a skill that fails and has to be
+            recovered from costs what the extra activation costs (1.0: no discount).
         stall_cooldown: after an activation that raised the goal score by no more than ``stall_tolerance``,
             the skill sits out this many decisions (``None``: never), so a skill that stopped making progress
             is not re-selected indefinitely.
@@ -80,6 +83,7 @@ class ComposerConfig:
     fault_backoff: float = 1.0
     lookahead: int = 1
     lookahead_samples: int = 4
+    lookahead_discount: float = 1.0
     stall_cooldown: int | None = None
     stall_tolerance: float = 0.0
     inference_threads: int | None = 1
@@ -230,8 +234,8 @@ class Composer:
             ends = np.stack([predicted[n][:, -1, :] for n in names])  # (A, S, d)
             last = np.array([self.skills.index(by_name[n]) for n in names])
             usable = [s for s in self.skills if s.name not in exclude]
-            vals = self._value(ends.reshape(-1, ends.shape[-1]), np.repeat(last, cfg.n_samples), usable,
-                               cfg.lookahead - 1, rng)
+            vals = cfg.lookahead_discount * self._value(ends.reshape(-1, ends.shape[-1]),
+                                                        np.repeat(last, cfg.n_samples), usable, cfg.lookahead - 1, rng)
             for n, row in zip(names, vals.reshape(len(names), cfg.n_samples)):
                 scores[n] = float(row.mean())
         chosen = self._argmax(scores)
@@ -252,7 +256,7 @@ class Composer:
                rng: np.random.Generator) -> np.ndarray:
         """V_depth of planning states (N, d), each just reached by skill index ``last`` (N,) → (N,).
 
-        V_0 = G; V_j(s) = max(G(s), max over applicable skills ω ≠ last of mean_S V_{j-1}(end_ω(s))).
+        V_0 = G; V_j(s) = max(G(s), max over applicable skills ω ≠ last of γ mean_S V_{j-1}(end_ω(s))).
         All skills and samples of one level are predicted and scored in batched calls.
         """
         g = np.asarray(self.scorer.score(states), np.float64).reshape(-1)
@@ -279,7 +283,8 @@ class Composer:
                 cols.append(np.full(len(r) * s2, idx[j]))
         if not cand:
             return best
-        sub = self._value(np.concatenate(cand), np.concatenate(cols), skills, depth - 1, rng)
+        sub = self.config.lookahead_discount * self._value(np.concatenate(cand), np.concatenate(cols), skills,
+                                                           depth - 1, rng)
         o = 0
         for r in rows:
             v = sub[o : o + len(r) * s2].reshape(len(r), s2).mean(1)

@@ -4,9 +4,11 @@ At every decision of a composed episode the environment is cloned and every appl
 from the same state; the goal scorer's value of where each really ends gives the *choice under true
 futures*. Reported:
 
-- **decision agreement**: the fraction of decisions whose choice under the learned models equals the choice
-  under true futures (with ``depth`` > 1 the true value is the best of ``depth`` really executed skills,
-  mirroring ``ComposerConfig.lookahead``);
+- **decision agreement**: the fraction of decisions whose choice under the learned models is a choice under
+  true futures: its true value is within ``ComposerConfig.tie_tolerance`` of the best true value (skills
+  whose true futures tie — an MP and a DMP imitating it — are equally right). With ``depth`` > 1 the true
+  value is the best of ``depth`` really executed skills with the composer's discount, mirroring
+  ``ComposerConfig.lookahead``;
 - **outcome calibration** per skill: the predicted failure probability (outcome models) against the failure
   rate observed in the true runs;
 - **end-state error** per skill: distance of the mean predicted end state to the true end state, beside the
@@ -104,14 +106,14 @@ def _true_value(composer: Composer, clone_env: Any, obs: Any, depth: int, last: 
     g = float(composer.scorer.score(composer.encode(obs)[None])[0])
     if depth == 0:
         return g
-    best = g
+    best, gamma = g, composer.config.lookahead_discount
     clone = _Clone(clone_env)
     for s in composer.skills:
         if s.name == last or not s.can_start(obs):
             continue
         env, sk = clone.probe(s)
         o, *_ = run_activation(sk, env, obs, np.random.default_rng(rng_seed), max_steps)
-        best = max(best, _true_value(composer, env, o, depth - 1, s.name, rng_seed, max_steps))
+        best = max(best, gamma * _true_value(composer, env, o, depth - 1, s.name, rng_seed, max_steps))
     clone.back()
     return best
 
@@ -152,7 +154,8 @@ def selection_report(
             if s.name in dec.predicted:
                 cal.end_error.append(float(np.linalg.norm(dec.predicted[s.name][:, -1].mean(0) - end)))
                 cal.copy_last_error.append(float(np.linalg.norm(dec.state - end)))
-            true[s.name] = _true_value(composer, probe_env, o, depth - 1, s.name, seed, cap)
+            v = _true_value(composer, probe_env, o, depth - 1, s.name, seed, cap)
+            true[s.name] = v if depth == 1 else cfg.lookahead_discount * v
         clone.back()
         valid = {n: v for n, v in true.items() if dec.scores.get(n) is not None}
         if not valid:
@@ -160,7 +163,7 @@ def selection_report(
         best = max(valid.values())
         true_choice = next(n for n in names if n in valid and valid[n] >= best - cfg.tie_tolerance)
         rep.decisions += 1
-        if true_choice == dec.chosen:
+        if dec.chosen in valid and valid[dec.chosen] >= best - cfg.tie_tolerance:
             rep.agreements += 1
         else:
             rep.disagreements.append({"seed": seed, "decision": k, "chosen": dec.chosen, "true_choice": true_choice,

@@ -56,7 +56,8 @@ class Config:
     Args:
         trials: evaluation trials per Table 2/Table 1 cell (seeds eval_seed0 + 0..trials-1).
         train_seed: the training seed of this configuration's models; train_seeds: those a run covers.
-        lookahead / lookahead_samples: ``ComposerConfig.lookahead`` (skills) and samples per inner level.
+        lookahead / lookahead_samples / lookahead_discount: ``ComposerConfig.lookahead`` (skills), samples
+            per inner level and the discount per activation inside the lookahead.
         explore_epsilon / explore_repeats: the rollout collection's chance of a random applicable skill per
             decision, and episodes per pick × move × insert sequence.
         selection_trials: evaluation seeds per training seed whose decisions are probed against true futures.
@@ -89,7 +90,8 @@ class Config:
     train_seeds: tuple[int, ...] = (0, 1, 2)
     eval_seed0: int = 5000
     lookahead: int = 3
-    lookahead_samples: int = 2
+    lookahead_samples: int = 5  # = RetrievalModel.k: every retrieved neighbour weighs the same at every level
+    lookahead_discount: float = 0.9
     explore_epsilon: float = 0.15
     explore_repeats: int = 1
     selection_trials: int = 4
@@ -466,7 +468,8 @@ def _composer(lib: dict[str, Any], m: dict[str, Any], cfg: Config, lookahead: in
                     ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
                                    max_steps_per_activation=200, no_applicable="stop",
                                    fault_cooldown=cfg.fault_cooldown, tie_tolerance=cfg.tie_tolerance,
-                                   lookahead=lookahead, lookahead_samples=cfg.lookahead_samples),
+                                   lookahead=lookahead, lookahead_samples=cfg.lookahead_samples,
+                                   lookahead_discount=cfg.lookahead_discount),
                     initiation=m["initiation"])
 
 
