@@ -17,6 +17,11 @@ from skillweave.core.validation import InvalidInputError
 STATE = "observation.state"
 ACTION = "action"
 IMAGE_PREFIX = "observation.images."
+# Per-frame annotations that dataset formats carry: whether a person intervened (bool, (T,)) and which
+# skill acted (integer codes (T,) into ``metadata[SKILL_NAMES]``; safetensors stores no strings).
+INTERVENTION = "intervention"
+SKILL = "skill"
+SKILL_NAMES = "skill_names"
 
 
 def image_key(camera: str) -> str:
