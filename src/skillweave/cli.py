@@ -1,4 +1,4 @@
-"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT``."""
+"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT | data import|export|inspect``."""
 
 from __future__ import annotations
 
@@ -31,8 +31,21 @@ def _add_backend_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--ray-address", default=None, help="Ray cluster address (default: RAY_ADDRESS or local)")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("skillweave")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        from skillweave import __version__
+
+        return __version__
+
+
+def build_parser(with_inspectors: bool = True) -> argparse.ArgumentParser:
+    """The argument parser; ``with_inspectors=False`` skips importing the ``inspect`` modules (torch)."""
     parser = argparse.ArgumentParser(prog="skillweave", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"skillweave {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="the default main job: a short composition run, table + plots")
@@ -53,15 +66,24 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module, help_) in INSPECTORS.items():
         p = ins_sub.add_parser(name, help=help_)
         p.set_defaults(_inspector=module)
+        if not with_inspectors:
+            continue
         try:
             importlib.import_module(module).add_arguments(p)
         except ModuleNotFoundError:
             p.set_defaults(_missing=True)
+
+    from skillweave.data import convert
+
+    data = sub.add_parser("data", help="datasets in and out: LeRobot v3 and robomimic import / export / inspect")
+    convert.add_arguments(data)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # The inspectors import torch; only `inspect` needs their arguments, so `list` stays fast.
+    args = build_parser(with_inspectors=bool(argv) and argv[0] == "inspect").parse_args(argv)
     console = Console()
     if args.command == "list":
         for e in EXPERIMENTS.values():
@@ -84,6 +106,10 @@ def main(argv: list[str] | None = None) -> int:
             console.print(f"[red]inspect {args.what} is not available in this build[/red]")
             return 2
         return int(importlib.import_module(args._inspector).main(args) or 0)
+    if args.command == "data":
+        from skillweave.data import convert
+
+        return convert.main(args)
     return 2
 
 

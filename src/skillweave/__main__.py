@@ -1,0 +1,7 @@
+"""``python -m skillweave``: the same command line as the ``skillweave`` script."""
+
+import sys
+
+from skillweave.cli import main
+
+sys.exit(main())
