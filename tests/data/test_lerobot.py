@@ -1,0 +1,220 @@
+"""LeRobotDataset v3.0: own -> LeRobot -> own exactly, and a dataset written by plain pyarrow code that
+follows the published layout loads, validates and fits a Goal Score Estimator."""
+
+from __future__ import annotations
+
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import torch
+from PIL import Image
+
+from skillweave.core.episode import Episode
+from skillweave.core.validation import InvalidInputError
+from skillweave.data.lerobot import read_lerobot, write_lerobot
+from skillweave.scoring import GoalScoreEstimator, GSEConfig, spearman
+
+torch.set_num_threads(1)
+
+
+def _own_episodes(rng: np.random.Generator) -> list[Episode]:
+    eps = []
+    for i, T in enumerate((6, 9, 7)):
+        eps.append(
+            Episode(
+                {
+                    "observation.state": rng.normal(size=(T, 3)),
+                    "observation.images.top": rng.integers(0, 256, (T, 8, 6, 3), dtype=np.uint8),
+                    "observation.images.depth": rng.integers(0, 256, (T, 5, 4, 1), dtype=np.uint8),
+                    "action": rng.normal(size=(T, 2)).astype(np.float32),
+                    "next.reward": rng.normal(size=T),
+                    "intervention": rng.random(T) < 0.4,
+                    "skill": rng.integers(0, 3, T),
+                    "observation.count": rng.integers(0, 9, (T, 1)).astype(np.int32),
+                },
+                {"task": ["insert the gear", "stack"][i % 2], "seed": i, "skill_names": ["mp", "dmp", "cnn"]},
+            )
+        )
+    return eps
+
+
+def test_lerobot_roundtrip_is_exact(tmp_path):
+    eps = _own_episodes(np.random.default_rng(0))
+    root = write_lerobot(eps, tmp_path / "ds", fps=15, robot_type="panda")
+    back = read_lerobot(root)
+    assert len(back) == len(eps)
+    for a, b in zip(eps, back):
+        assert a.metadata == b.metadata
+        assert sorted(a.features) == sorted(b.features)
+        for k, v in a.features.items():
+            assert b[k].dtype == v.dtype and b[k].shape == v.shape, k
+            np.testing.assert_array_equal(b[k], v, err_msg=k)
+
+
+def test_lerobot_files_follow_the_v3_layout(tmp_path):
+    eps = _own_episodes(np.random.default_rng(1))
+    root = write_lerobot(eps, tmp_path / "ds", fps=15)
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["fps"] == 15
+    assert (info["total_episodes"], info["total_frames"], info["total_tasks"]) == (3, 22, 2)
+    assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+    assert info["chunks_size"] == 1000 and info["splits"] == {"train": "0:3"}
+    f = info["features"]
+    assert f["observation.images.top"] == {"dtype": "image", "shape": [8, 6, 3], "names": ["height", "width", "channels"]}
+    assert f["intervention"]["dtype"] == "bool" and f["skill"]["dtype"] == "string"
+    assert f["action"] == {"dtype": "float32", "shape": [2], "names": None}
+    for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
+        assert k in f
+    data = pq.read_table(root / "data/chunk-000/file-000.parquet")
+    assert data.schema.field("observation.images.top").type == pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+    png = data.column("observation.images.top")[0].as_py()["bytes"]
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert data.column("skill").to_pylist()[:6] == [["mp", "dmp", "cnn"][c] for c in eps[0]["skill"]]
+    np.testing.assert_allclose(data.column("timestamp").to_numpy()[:3], [0, 1 / 15, 2 / 15], rtol=1e-6)
+    assert data.column("index").to_pylist() == list(range(22))
+    rows = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert [(r["dataset_from_index"], r["dataset_to_index"], r["length"]) for r in rows] == [(0, 6, 6), (6, 15, 9), (15, 22, 7)]
+    assert rows[1]["tasks"] == ["stack"] and rows[0]["data/file_index"] == 0
+    tasks = pq.read_table(root / "meta/tasks.parquet").to_pydict()
+    assert tasks == {"task_index": [0, 1], "task": ["insert the gear", "stack"]}
+    stats = json.loads((root / "meta/stats.json").read_text())
+    state = np.concatenate([e["observation.state"] for e in eps])
+    np.testing.assert_allclose(stats["observation.state"]["mean"], state.mean(0))
+    np.testing.assert_allclose(stats["observation.state"]["std"], state.std(0))
+    assert stats["observation.state"]["count"] == [22]
+    assert np.asarray(stats["observation.images.top"]["mean"]).shape == (3, 1, 1)
+
+
+def _png(img: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    Image.fromarray(img).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[int, int] | None = None) -> None:
+    """A v3.0 dataset written the way LeRobot lays it out, with plain pyarrow (not skillweave's writer):
+    episodes 0-1 in data/chunk-000/file-000, episode 2 in file-001; PNG images; variable-length list
+    actions as older `datasets` writes them; tasks.parquet with a `task` column."""
+    fps = 10
+    image_type = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+    files: dict[int, list[pa.Table]] = {0: [], 1: []}
+    ep_rows, start = [], 0
+    for e, s in enumerate(states):
+        T = len(s)
+        s = s.astype(np.float32).copy()
+        if nan_at is not None and nan_at[0] == e:
+            s[nan_at[1], 0] = np.nan
+        imgs = [_png(np.full((4, 4, 3), int(255 * t / (T - 1)), np.uint8)) for t in range(T)]
+        file_index = 0 if e < 2 else 1
+        files[file_index].append(
+            pa.table(
+                {
+                    "observation.state": pa.FixedSizeListArray.from_arrays(pa.array(s.ravel()), 2),
+                    "observation.images.front": pa.array([{"bytes": b, "path": f"frame-{t:06d}.png"} for t, b in enumerate(imgs)], image_type),
+                    "action": pa.array([[0.1 * t, 0.0] for t in range(T)], pa.list_(pa.float32())),
+                    "next.done": pa.array([t == T - 1 for t in range(T)]),
+                    "timestamp": pa.array(np.arange(T, dtype=np.float32) / fps),
+                    "frame_index": pa.array(np.arange(T, dtype=np.int64)),
+                    "episode_index": pa.array(np.full(T, e, dtype=np.int64)),
+                    "index": pa.array(np.arange(start, start + T, dtype=np.int64)),
+                    "task_index": pa.array(np.zeros(T, dtype=np.int64)),
+                }
+            )
+        )
+        ep_rows.append(
+            {
+                "episode_index": e, "tasks": ["reach the goal"], "length": T,
+                "data/chunk_index": 0, "data/file_index": file_index,
+                "dataset_from_index": start, "dataset_to_index": start + T,
+                "stats/observation.state/mean": s.mean(0).tolist(),
+                "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
+            }
+        )
+        start += T
+    for i, tables in files.items():
+        (root / "data/chunk-000").mkdir(parents=True, exist_ok=True)
+        pq.write_table(pa.concat_tables(tables), root / f"data/chunk-000/file-{i:03d}.parquet")
+    (root / "meta/episodes/chunk-000").mkdir(parents=True)
+    pq.write_table(pa.Table.from_pylist(ep_rows), root / "meta/episodes/chunk-000/file-000.parquet")
+    pq.write_table(pa.table({"task": ["reach the goal"], "task_index": [0]}), root / "meta/tasks.parquet")
+    scalar = {"dtype": "int64", "shape": [1], "names": None}
+    info = {
+        "codebase_version": "v3.0", "robot_type": "so100", "total_episodes": len(states),
+        "total_frames": start, "total_tasks": 1, "chunks_size": 1000, "data_files_size_in_mb": 100,
+        "video_files_size_in_mb": 200, "fps": fps, "splits": {"train": f"0:{len(states)}"},
+        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+        "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
+        "features": {
+            "observation.state": {"dtype": "float32", "shape": [2], "names": ["x", "y"]},
+            "observation.images.front": {"dtype": "image", "shape": [4, 4, 3], "names": ["height", "width", "channels"]},
+            "action": {"dtype": "float32", "shape": [2], "names": ["vx", "vy"]},
+            "next.done": {"dtype": "bool", "shape": [1], "names": None},
+            "timestamp": {"dtype": "float32", "shape": [1], "names": None},
+            "frame_index": scalar, "episode_index": scalar, "index": scalar, "task_index": scalar,
+        },
+    }
+    (root / "meta/info.json").write_text(json.dumps(info, indent=4))
+    (root / "meta/stats.json").write_text(json.dumps({"observation.state": {"mean": [0.5, 0.5]}}))
+
+
+def _progress_states(rng: np.random.Generator, lengths=(30, 42, 36, 48, 40)) -> list[np.ndarray]:
+    out = []
+    for T in lengths:
+        s = np.linspace(0, 1, T)
+        out.append(np.stack([s, np.sin(2 * s)], 1) + rng.normal(0, 0.01, (T, 2)))
+    return out
+
+
+def test_lerobot_dataset_from_another_writer_loads_and_fits_gse(tmp_path):
+    rng = np.random.default_rng(0)
+    states = _progress_states(rng)
+    _write_foreign_lerobot(tmp_path, states)
+    eps = read_lerobot(tmp_path)
+    assert [len(e) for e in eps] == [30, 42, 36, 48, 40]
+    assert eps[2].metadata == {"episode_index": 2, "task": "reach the goal"}
+    np.testing.assert_array_equal(eps[3]["observation.state"], states[3].astype(np.float32))
+    assert eps[0]["observation.images.front"].shape == (30, 4, 4, 3) and eps[0]["observation.images.front"][-1, 0, 0, 0] == 255
+    assert eps[1]["action"].shape == (42, 2) and eps[1]["next.done"].tolist() == [False] * 41 + [True]
+    gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=60, n_mixtures=8))
+    gse.fit(eps[:4])
+    held = eps[4]
+    assert spearman(gse.score(held["observation.state"]), held.progress()) > 0.9
+
+
+def test_lerobot_reader_names_episode_and_field_of_bad_data(tmp_path):
+    rng = np.random.default_rng(0)
+    _write_foreign_lerobot(tmp_path / "nan", _progress_states(rng, (5, 6, 7)), nan_at=(1, 3))
+    with pytest.raises(InvalidInputError, match=r"episode 1.*'observation.state'.*frame 3"):
+        read_lerobot(tmp_path / "nan")
+    # episode 1 claims more frames than the data file holds for it: the boundary is broken
+    root = tmp_path / "len"
+    _write_foreign_lerobot(root, _progress_states(rng, (5, 6, 7)))
+    path = root / "meta/episodes/chunk-000/file-000.parquet"
+    rows = pq.read_table(path).to_pylist()
+    rows[1]["length"] = 9
+    pq.write_table(pa.Table.from_pylist(rows), path)
+    with pytest.raises(InvalidInputError, match=r"episode 1: 6 rows .* its length is 9"):
+        read_lerobot(root)
+    info = json.loads((root / "meta/info.json").read_text())
+    info["codebase_version"] = "v2.1"
+    (root / "meta/info.json").write_text(json.dumps(info))
+    with pytest.raises(InvalidInputError, match="only v3"):
+        read_lerobot(root)
+    with pytest.raises(InvalidInputError, match="meta/info.json is missing"):
+        read_lerobot(tmp_path / "nowhere")
+
+
+def test_lerobot_writer_rejects_what_it_cannot_store(tmp_path):
+    ep = Episode({"observation.grid": np.zeros((4, 3, 3)), "action": np.zeros((4, 2))})
+    with pytest.raises(InvalidInputError, match="'observation.grid' has per-frame shape"):
+        write_lerobot([ep], tmp_path / "a")
+    with pytest.raises(InvalidInputError, match="reserved by LeRobot"):
+        write_lerobot([Episode({"timestamp": np.zeros(4)})], tmp_path / "b")
+    mixed = [Episode({"action": np.zeros((4, 2))}), Episode({"action": np.zeros((4, 3))})]
+    with pytest.raises(InvalidInputError, match=r"episode 1: feature 'action'"):
+        write_lerobot(mixed, tmp_path / "c")
