@@ -181,7 +181,7 @@ def _print_summary(console: Console, s: dict[str, Any]) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    console = Console()
+    console = Console(soft_wrap=True)  # paths and error messages stay on one line
     try:
         if args.data_command == "import":
             fmt = args.format or detect_format(args.path)
