@@ -22,7 +22,8 @@ $(STAMP): pyproject.toml Makefile
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e '.[dev]'
+	# Every extra: the tests exercise Ray sweeps, the GPyTorch backend, the data formats and the app.
+	$(BIN)/pip install -q -e '.[dev,ray,gpytorch,data,app]'
 	# cyminiball (a benchmark reference only) must compile against the installed numpy, not a numpy 2 build env.
 	$(BIN)/pip install -q --no-build-isolation cyminiball || echo "!! cyminiball did not build; benchmarks skip it"
 	touch $(STAMP)

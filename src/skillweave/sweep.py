@@ -15,6 +15,8 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from skillweave.core.optional import require
+
 
 @dataclass(frozen=True)
 class SweepBackend:
@@ -82,7 +84,7 @@ def _limit_threads() -> None:
 
 
 def _run_ray(fn: Callable[..., Any], cells: Sequence[dict[str, Any]], backend: SweepBackend, desc: str) -> list:
-    import ray
+    ray = require("ray", "ray", "Sweeps on the Ray backend")
 
     if not ray.is_initialized():
         address = backend.address or os.environ.get("RAY_ADDRESS")

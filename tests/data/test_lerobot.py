@@ -65,20 +65,30 @@ def test_lerobot_files_follow_the_v3_layout(tmp_path):
     assert info["data_path"] == "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
     assert info["chunks_size"] == 1000 and info["splits"] == {"train": "0:3"}
     f = info["features"]
-    assert f["observation.images.top"] == {"dtype": "image", "shape": [8, 6, 3], "names": ["height", "width", "channels"]}
+    assert f["observation.images.top"] == {
+        "dtype": "image",
+        "shape": [8, 6, 3],
+        "names": ["height", "width", "channels"],
+    }
     assert f["intervention"]["dtype"] == "bool" and f["skill"]["dtype"] == "string"
     assert f["action"] == {"dtype": "float32", "shape": [2], "names": None}
     for k in ("timestamp", "frame_index", "episode_index", "index", "task_index"):
         assert k in f
     data = pq.read_table(root / "data/chunk-000/file-000.parquet")
-    assert data.schema.field("observation.images.top").type == pa.struct([("bytes", pa.binary()), ("path", pa.string())])
+    assert data.schema.field("observation.images.top").type == pa.struct(
+        [("bytes", pa.binary()), ("path", pa.string())]
+    )
     png = data.column("observation.images.top")[0].as_py()["bytes"]
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert data.column("skill").to_pylist()[:6] == [["mp", "dmp", "cnn"][c] for c in eps[0]["skill"]]
     np.testing.assert_allclose(data.column("timestamp").to_numpy()[:3], [0, 1 / 15, 2 / 15], rtol=1e-6)
     assert data.column("index").to_pylist() == list(range(22))
     rows = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
-    assert [(r["dataset_from_index"], r["dataset_to_index"], r["length"]) for r in rows] == [(0, 6, 6), (6, 15, 9), (15, 22, 7)]
+    assert [(r["dataset_from_index"], r["dataset_to_index"], r["length"]) for r in rows] == [
+        (0, 6, 6),
+        (6, 15, 9),
+        (15, 22, 7),
+    ]
     assert rows[1]["tasks"] == ["stack"] and rows[0]["data/file_index"] == 0
     tasks = pq.read_table(root / "meta/tasks.parquet").to_pydict()
     assert tasks == {"task_index": [0, 1], "task": ["insert the gear", "stack"]}
@@ -115,7 +125,9 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
             pa.table(
                 {
                     "observation.state": pa.FixedSizeListArray.from_arrays(pa.array(s.ravel()), 2),
-                    "observation.images.front": pa.array([{"bytes": b, "path": f"frame-{t:06d}.png"} for t, b in enumerate(imgs)], image_type),
+                    "observation.images.front": pa.array(
+                        [{"bytes": b, "path": f"frame-{t:06d}.png"} for t, b in enumerate(imgs)], image_type
+                    ),
                     "action": pa.array([[0.1 * t, 0.0] for t in range(T)], pa.list_(pa.float32())),
                     "next.done": pa.array([t == T - 1 for t in range(T)]),
                     "timestamp": pa.array(np.arange(T, dtype=np.float32) / fps),
@@ -128,11 +140,16 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
         )
         ep_rows.append(
             {
-                "episode_index": e, "tasks": ["reach the goal"], "length": T,
-                "data/chunk_index": 0, "data/file_index": file_index,
-                "dataset_from_index": start, "dataset_to_index": start + T,
+                "episode_index": e,
+                "tasks": ["reach the goal"],
+                "length": T,
+                "data/chunk_index": 0,
+                "data/file_index": file_index,
+                "dataset_from_index": start,
+                "dataset_to_index": start + T,
                 "stats/observation.state/mean": s.mean(0).tolist(),
-                "meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0,
+                "meta/episodes/chunk_index": 0,
+                "meta/episodes/file_index": 0,
             }
         )
         start += T
@@ -144,18 +161,32 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
     pq.write_table(pa.table({"task": ["reach the goal"], "task_index": [0]}), root / "meta/tasks.parquet")
     scalar = {"dtype": "int64", "shape": [1], "names": None}
     info = {
-        "codebase_version": "v3.0", "robot_type": "so100", "total_episodes": len(states),
-        "total_frames": start, "total_tasks": 1, "chunks_size": 1000, "data_files_size_in_mb": 100,
-        "video_files_size_in_mb": 200, "fps": fps, "splits": {"train": f"0:{len(states)}"},
+        "codebase_version": "v3.0",
+        "robot_type": "so100",
+        "total_episodes": len(states),
+        "total_frames": start,
+        "total_tasks": 1,
+        "chunks_size": 1000,
+        "data_files_size_in_mb": 100,
+        "video_files_size_in_mb": 200,
+        "fps": fps,
+        "splits": {"train": f"0:{len(states)}"},
         "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
         "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
         "features": {
             "observation.state": {"dtype": "float32", "shape": [2], "names": ["x", "y"]},
-            "observation.images.front": {"dtype": "image", "shape": [4, 4, 3], "names": ["height", "width", "channels"]},
+            "observation.images.front": {
+                "dtype": "image",
+                "shape": [4, 4, 3],
+                "names": ["height", "width", "channels"],
+            },
             "action": {"dtype": "float32", "shape": [2], "names": ["vx", "vy"]},
             "next.done": {"dtype": "bool", "shape": [1], "names": None},
             "timestamp": {"dtype": "float32", "shape": [1], "names": None},
-            "frame_index": scalar, "episode_index": scalar, "index": scalar, "task_index": scalar,
+            "frame_index": scalar,
+            "episode_index": scalar,
+            "index": scalar,
+            "task_index": scalar,
         },
     }
     (root / "meta/info.json").write_text(json.dumps(info, indent=4))
@@ -178,7 +209,10 @@ def test_lerobot_dataset_from_another_writer_loads_and_fits_gse(tmp_path):
     assert [len(e) for e in eps] == [30, 42, 36, 48, 40]
     assert eps[2].metadata == {"episode_index": 2, "task": "reach the goal"}
     np.testing.assert_array_equal(eps[3]["observation.state"], states[3].astype(np.float32))
-    assert eps[0]["observation.images.front"].shape == (30, 4, 4, 3) and eps[0]["observation.images.front"][-1, 0, 0, 0] == 255
+    assert (
+        eps[0]["observation.images.front"].shape == (30, 4, 4, 3)
+        and eps[0]["observation.images.front"][-1, 0, 0, 0] == 255
+    )
     assert eps[1]["action"].shape == (42, 2) and eps[1]["next.done"].tolist() == [False] * 41 + [True]
     gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=60, n_mixtures=8))
     gse.fit(eps[:4])
@@ -205,13 +239,13 @@ def test_lerobot_reader_names_episode_and_field_of_bad_data(tmp_path):
     (root / "meta/info.json").write_text(json.dumps(info))
     with pytest.raises(InvalidInputError, match="only v3"):
         read_lerobot(root)
-    with pytest.raises(InvalidInputError, match="meta/info.json is missing"):
+    with pytest.raises(InvalidInputError, match=r"meta/info\.json is missing"):
         read_lerobot(tmp_path / "nowhere")
 
 
 def test_lerobot_writer_rejects_what_it_cannot_store(tmp_path):
     ep = Episode({"observation.grid": np.zeros((4, 3, 3)), "action": np.zeros((4, 2))})
-    with pytest.raises(InvalidInputError, match="'observation.grid' has per-frame shape"):
+    with pytest.raises(InvalidInputError, match=r"'observation\.grid' has per-frame shape"):
         write_lerobot([ep], tmp_path / "a")
     with pytest.raises(InvalidInputError, match="reserved by LeRobot"):
         write_lerobot([Episode({"timestamp": np.zeros(4)})], tmp_path / "b")

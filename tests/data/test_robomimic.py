@@ -53,8 +53,12 @@ def test_robomimic_roundtrip_is_exact(tmp_path, with_rewards):
 
 def test_robomimic_file_follows_the_documented_layout(tmp_path):
     eps = _own_episodes(np.random.default_rng(1), with_rewards=False)
-    path = write_robomimic(eps, tmp_path / "demo.hdf5", env_args={"env_name": "Lift", "env_type": 1, "env_kwargs": {}},
-                           filter_keys={"train": [0, 1]})
+    path = write_robomimic(
+        eps,
+        tmp_path / "demo.hdf5",
+        env_args={"env_name": "Lift", "env_type": 1, "env_kwargs": {}},
+        filter_keys={"train": [0, 1]},
+    )
     with h5py.File(path, "r") as f:
         assert f["data"].attrs["total"] == 22
         assert json.loads(f["data"].attrs["env_args"])["env_name"] == "Lift"
@@ -67,8 +71,9 @@ def test_robomimic_file_follows_the_documented_layout(tmp_path):
     assert read_env_args(path) == {"env_name": "Lift", "env_type": 1, "env_kwargs": {}}
 
 
-def _write_foreign_robomimic(path: Path, lengths=(30, 42, 36, 48, 40), nan_at: tuple[int, int] | None = None,
-                             total_offset: int = 0) -> list[np.ndarray]:
+def _write_foreign_robomimic(
+    path: Path, lengths=(30, 42, 36, 48, 40), nan_at: tuple[int, int] | None = None, total_offset: int = 0
+) -> list[np.ndarray]:
     """A robomimic-style file as robosuite + robomimic's dataset_states_to_obs would leave it, written
     with plain h5py: obs/robot0_eef_pos, obs/object, obs/agentview_image, states, next_obs, a mask."""
     rng = np.random.default_rng(0)
@@ -107,8 +112,13 @@ def test_robomimic_file_from_another_writer_loads_and_fits_gse(tmp_path):
     (held,) = read_robomimic(path, filter_key="valid")
     assert [len(e) for e in train] == [30, 42, 36, 48]
     assert sorted(held.features) == [
-        "action", "next.done", "next.reward", "observation.images.agentview", "observation.object",
-        "observation.robot0_eef_pos", "states",
+        "action",
+        "next.done",
+        "next.reward",
+        "observation.images.agentview",
+        "observation.object",
+        "observation.robot0_eef_pos",
+        "states",
     ]
     assert held.metadata == {"demo": "demo_4"}
     np.testing.assert_array_equal(held["observation.robot0_eef_pos"], eef[4])
@@ -142,5 +152,5 @@ def test_robomimic_reader_names_demo_and_field_of_bad_data(tmp_path):
 def test_robomimic_writer_needs_actions_and_refuses_clashing_names(tmp_path):
     with pytest.raises(InvalidInputError, match="lack the feature 'action'"):
         write_robomimic([Episode({"observation.state": np.zeros((3, 2))})], tmp_path / "a.hdf5")
-    with pytest.raises(InvalidInputError, match="'rewards'.*taken"):
+    with pytest.raises(InvalidInputError, match=r"'rewards'.*taken"):
         write_robomimic([Episode({"action": np.zeros((3, 2)), "rewards": np.zeros(3)})], tmp_path / "b.hdf5")

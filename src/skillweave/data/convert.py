@@ -43,8 +43,9 @@ def _read_lerobot(path: Path, progress_bar: bool, **_: Any) -> list[Episode]:
     return read_lerobot(path, progress_bar=progress_bar)
 
 
-def _write_lerobot(episodes: Sequence[Episode], path: Path, progress_bar: bool, fps: int = 10,
-                   robot_type: str | None = None, **_: Any) -> Path:
+def _write_lerobot(
+    episodes: Sequence[Episode], path: Path, progress_bar: bool, fps: int = 10, robot_type: str | None = None, **_: Any
+) -> Path:
     from skillweave.data.lerobot import write_lerobot
 
     return write_lerobot(episodes, path, fps=fps, robot_type=robot_type, progress_bar=progress_bar)
@@ -56,8 +57,9 @@ def _read_robomimic(path: Path, progress_bar: bool, filter_key: str | None = Non
     return read_robomimic(path, filter_key=filter_key, progress_bar=progress_bar)
 
 
-def _write_robomimic(episodes: Sequence[Episode], path: Path, progress_bar: bool,
-                     env_args: dict[str, Any] | None = None, **_: Any) -> Path:
+def _write_robomimic(
+    episodes: Sequence[Episode], path: Path, progress_bar: bool, env_args: dict[str, Any] | None = None, **_: Any
+) -> Path:
     from skillweave.data.robomimic import write_robomimic
 
     return write_robomimic(episodes, path, env_args=env_args, progress_bar=progress_bar)
@@ -91,7 +93,9 @@ def _get_format(name: str) -> DatasetFormat:
     return FORMATS[name]
 
 
-def import_dataset(src: str | Path, fmt: str, out: str | Path, progress_bar: bool = False, **options: Any) -> list[Episode]:
+def import_dataset(
+    src: str | Path, fmt: str, out: str | Path, progress_bar: bool = False, **options: Any
+) -> list[Episode]:
     """Read a foreign dataset and store its episodes in a new recorder folder ``out``; returns them."""
     from skillweave.data.recorder import EpisodeRecorder
 
@@ -191,8 +195,15 @@ def main(args: argparse.Namespace) -> int:
             console.print(f"imported {len(eps)} episodes ({sum(len(e) for e in eps)} frames) from {fmt} -> {args.out}")
         elif args.data_command == "export":
             env_args = json.loads(args.env_args) if args.env_args else None
-            out = export_dataset(args.path, args.format, args.out, progress_bar=True, fps=args.fps,
-                                 robot_type=args.robot_type, env_args=env_args)
+            out = export_dataset(
+                args.path,
+                args.format,
+                args.out,
+                progress_bar=True,
+                fps=args.fps,
+                robot_type=args.robot_type,
+                env_args=env_args,
+            )
             console.print(f"exported {args.path} as {args.format} -> {out}")
         else:
             s = inspect_dataset(args.path, args.format, filter_key=args.filter_key)

@@ -162,7 +162,13 @@ def _write_tasks(pa: Any, pq: Any, root: Path, tasks: list[str]) -> None:
         "index_columns": ["task"],
         "column_indexes": [],
         "columns": [
-            {"name": "task_index", "field_name": "task_index", "pandas_type": "int64", "numpy_type": "int64", "metadata": None},
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
             {"name": "task", "field_name": "task", "pandas_type": "unicode", "numpy_type": "object", "metadata": None},
         ],
         "creator": {"library": "pyarrow", "version": pa.__version__},
@@ -255,7 +261,10 @@ def write_lerobot(
                     "meta/episodes/chunk_index": 0,
                     "meta/episodes/file_index": 0,
                     EPISODE_COLUMN: json.dumps(
-                        {"metadata": ep.metadata, "frame_shapes": {k: list(v.shape[1:]) for k, v in ep.features.items()}}
+                        {
+                            "metadata": ep.metadata,
+                            "frame_shapes": {k: list(v.shape[1:]) for k, v in ep.features.items()},
+                        }
                     ),
                 }
             )
@@ -343,7 +352,9 @@ def _to_numpy(pa: Any, col: Any, ft: dict[str, Any], where: str) -> np.ndarray |
     elif pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
         lengths = np.unique(col.value_lengths().to_numpy(zero_copy_only=False)) if len(col) else np.array([shape[0]])
         if len(shape) != 1 or lengths.tolist() != [shape[0]]:
-            raise InvalidInputError(f"{where}: rows have lengths {lengths.tolist()}, info.json says shape {list(shape)}")
+            raise InvalidInputError(
+                f"{where}: rows have lengths {lengths.tolist()}, info.json says shape {list(shape)}"
+            )
         out = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), shape[0])
     else:
         if shape != (1,):
@@ -377,7 +388,9 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
             raise InvalidInputError(f"{root}: the episode rows in meta/episodes lack the column {need!r}")
     rows.sort(key=lambda r: r["episode_index"])
     if "total_episodes" in info and info["total_episodes"] != len(rows):
-        raise InvalidInputError(f"{root}: info.json says {info['total_episodes']} episodes, meta/episodes has {len(rows)}")
+        raise InvalidInputError(
+            f"{root}: info.json says {info['total_episodes']} episodes, meta/episodes has {len(rows)}"
+        )
     own = [k for k, ft in features.items() if k not in DEFAULT_FEATURES]
     tables: dict[Path, Any] = {}
     videos: dict[Path, np.ndarray] = {}
@@ -391,7 +404,11 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
                 raise InvalidInputError(f"{where}: its data file {path.relative_to(root)} is missing")
             tables[path] = pq.read_table(path)
         table = tables[path]
-        missing = [k for k in ("episode_index", *own) if k not in table.column_names and features.get(k, {}).get("dtype") != "video"]
+        missing = [
+            k
+            for k in ("episode_index", *own)
+            if k not in table.column_names and features.get(k, {}).get("dtype") != "video"
+        ]
         if missing:
             raise InvalidInputError(f"{where}: {path.relative_to(root)} lacks column(s) {missing} named in info.json")
         sel = np.flatnonzero(table.column("episode_index").to_numpy(zero_copy_only=False) == e)
@@ -423,7 +440,9 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
                 continue
             arrays[k] = _to_numpy(pa, part.column(k), ft, f"{where}, field {k!r}")
         if SKILL in arrays and features[SKILL]["dtype"] == "string":
-            arrays[SKILL], meta[SKILL_NAMES] = skill_codes(arrays[SKILL], meta.get(SKILL_NAMES), f"{where}, field {SKILL!r}")
+            arrays[SKILL], meta[SKILL_NAMES] = skill_codes(
+                arrays[SKILL], meta.get(SKILL_NAMES), f"{where}, field {SKILL!r}"
+            )
         for k, shape in extra.get("frame_shapes", {}).items():
             if k in arrays:
                 arrays[k] = np.asarray(arrays[k]).reshape(T, *shape)
@@ -443,8 +462,14 @@ def _read_tasks(pq: Any, root: Path) -> dict[int, str]:
 
 
 def _video_frames(
-    info: dict[str, Any], root: Path, row: dict[str, Any], key: str, fps: float, T: int,
-    cache: dict[Path, np.ndarray], where: str,
+    info: dict[str, Any],
+    root: Path,
+    row: dict[str, Any],
+    key: str,
+    fps: float,
+    T: int,
+    cache: dict[Path, np.ndarray],
+    where: str,
 ) -> np.ndarray:
     from skillweave.data.video import read_video
 
@@ -462,5 +487,7 @@ def _video_frames(
         cache[path] = read_video(path)
     frames = cache[path][start : start + T]
     if len(frames) != T:
-        raise InvalidInputError(f"{where}: {path.relative_to(root)} has {len(frames)} frames from {start}, episode needs {T}")
+        raise InvalidInputError(
+            f"{where}: {path.relative_to(root)} has {len(frames)} frames from {start}, episode needs {T}"
+        )
     return frames

@@ -88,14 +88,24 @@ def write_robomimic(
         raise InvalidInputError(f"robomimic needs actions: the episodes lack the feature {ACTION!r}")
     targets: dict[str, str] = {}
     for k in ref:
-        target = "obs/" + _obs_key(k) if k.startswith(OBS_PREFIX) else next((d for d, f in DEMO_KEYS.items() if f == k), k)
-        if target in ("obs", "next_obs") or target in targets.values() or (target in DEMO_KEYS and DEMO_KEYS[target] != k):
+        target = (
+            "obs/" + _obs_key(k) if k.startswith(OBS_PREFIX) else next((d for d, f in DEMO_KEYS.items() if f == k), k)
+        )
+        if (
+            target in ("obs", "next_obs")
+            or target in targets.values()
+            or (target in DEMO_KEYS and DEMO_KEYS[target] != k)
+        ):
             raise InvalidInputError(f"feature {k!r} would be written to {target!r}, which is taken; rename it")
         if k.startswith(IMAGE_PREFIX) and ref[k][0] != np.uint8:
             raise InvalidInputError(f"image feature {k!r} must be uint8 for robomimic, got {ref[k][0]}")
         targets[k] = target
     if env_args is None:
-        env_args = {"env_name": str(episodes[0].metadata.get("env_id", "skillweave")), "env_type": GYM_ENV_TYPE, "env_kwargs": {}}
+        env_args = {
+            "env_name": str(episodes[0].metadata.get("env_id", "skillweave")),
+            "env_type": GYM_ENV_TYPE,
+            "env_kwargs": {},
+        }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w") as f:
@@ -181,11 +191,9 @@ def read_robomimic(path: str | Path, filter_key: str | None = None, progress_bar
             if name not in data:
                 raise InvalidInputError(f"{where}: listed in mask/{filter_key} but missing from data")
             episodes.append(_read_demo(data[name], where))
-        total = data.attrs.get("total")
-        if filter_key is None and total is not None and int(total) != sum(len(e) for e in episodes):
-            raise InvalidInputError(
-                f"{path}: data.attrs['total'] is {int(total)} but the demos hold {sum(len(e) for e in episodes)} samples"
-            )
+        total, held = data.attrs.get("total"), sum(len(e) for e in episodes)
+        if filter_key is None and total is not None and int(total) != held:
+            raise InvalidInputError(f"{path}: data.attrs['total'] is {int(total)} but the demos hold {held} samples")
     return episodes
 
 

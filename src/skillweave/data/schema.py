@@ -45,7 +45,9 @@ def check_consistent(episodes: Sequence[Episode], fmt: str) -> dict[str, tuple[n
         for k, (dtype, shape) in ref.items():
             v = ep.features[k]
             if v.dtype.name not in SUPPORTED_DTYPES:
-                raise InvalidInputError(f"episode {i}: feature {k!r} has dtype {v.dtype}, which {fmt} export does not store")
+                raise InvalidInputError(
+                    f"episode {i}: feature {k!r} has dtype {v.dtype}, which {fmt} export does not store"
+                )
             if (v.dtype, v.shape[1:]) != (dtype, shape):
                 raise InvalidInputError(
                     f"episode {i}: feature {k!r} is {v.dtype} {v.shape[1:]}, episode 0 has {dtype} {shape}"
@@ -58,11 +60,15 @@ def skill_labels(episode: Episode, where: str) -> list[str]:
     codes = episode[SKILL]
     names = episode.metadata.get(SKILL_NAMES)
     if codes.ndim != 1 or codes.dtype.kind not in "iu":
-        raise InvalidInputError(f"{where}: feature {SKILL!r} must be integer codes of shape (T,), got {codes.dtype} {codes.shape}")
+        raise InvalidInputError(
+            f"{where}: feature {SKILL!r} must be integer codes of shape (T,), got {codes.dtype} {codes.shape}"
+        )
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
         raise InvalidInputError(f"{where}: feature {SKILL!r} needs metadata[{SKILL_NAMES!r}], a list of skill names")
     if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
-        raise InvalidInputError(f"{where}: {SKILL!r} codes span [{codes.min()}, {codes.max()}] but there are {len(names)} names")
+        raise InvalidInputError(
+            f"{where}: {SKILL!r} codes span [{codes.min()}, {codes.max()}] but there are {len(names)} names"
+        )
     return [names[c] for c in codes.tolist()]
 
 

@@ -58,8 +58,13 @@ def caption_frames(
     return np.stack(out)
 
 
-def write_video(frames: np.ndarray, path: str | Path, fps: float = 10.0, captions: Sequence[str | None] | None = None,
-                scale: int = 1) -> Path:
+def write_video(
+    frames: np.ndarray,
+    path: str | Path,
+    fps: float = 10.0,
+    captions: Sequence[str | None] | None = None,
+    scale: int = 1,
+) -> Path:
     """Write an H.264 MP4 (yuv420p, plays in browsers); width and height are padded to even sizes.
 
     Args:
@@ -70,7 +75,11 @@ def write_video(frames: np.ndarray, path: str | Path, fps: float = 10.0, caption
         scale: integer upscaling of every frame.
     """
     ffmpeg = require("imageio_ffmpeg", "data", "MP4 videos")
-    frames = caption_frames(frames, captions or [None] * len(frames), scale) if (captions or scale > 1) else _check_frames(frames)
+    frames = (
+        caption_frames(frames, captions or [None] * len(frames), scale)
+        if (captions or scale > 1)
+        else _check_frames(frames)
+    )
     if fps <= 0:
         raise InvalidInputError(f"fps must be positive, got {fps}")
     # yuv420p needs even sizes; pad (not resize) so no pixel is resampled.
@@ -81,7 +90,13 @@ def write_video(frames: np.ndarray, path: str | Path, fps: float = 10.0, caption
     path.parent.mkdir(parents=True, exist_ok=True)
     h, w = frames.shape[1:3]
     writer = ffmpeg.write_frames(
-        str(path), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p", quality=8, macro_block_size=1,
+        str(path),
+        (w, h),
+        fps=fps,
+        codec="libx264",
+        pix_fmt_out="yuv420p",
+        quality=8,
+        macro_block_size=1,
         ffmpeg_log_level="error",
     )
     writer.send(None)
@@ -106,8 +121,14 @@ def read_video(path: str | Path) -> np.ndarray:
     return np.stack(frames)
 
 
-def frame_strip(frames: np.ndarray, path: str | Path, n: int = 6, captions: Sequence[str | None] | None = None,
-                scale: int = 1, gap: int = 2) -> Path:
+def frame_strip(
+    frames: np.ndarray,
+    path: str | Path,
+    n: int = 6,
+    captions: Sequence[str | None] | None = None,
+    scale: int = 1,
+    gap: int = 2,
+) -> Path:
     """Save ``n`` evenly spaced frames side by side as one PNG (for a README or a figure)."""
     from PIL import Image
 

@@ -11,6 +11,12 @@ _ENVS = {
     "skillweave/Navigation2D-v0": "skillweave.envs.navigation2d:Navigation2DEnv",
 }
 
-for _id, _entry in _ENVS.items():
-    if _id not in gym.registry:
-        gym.register(id=_id, entry_point=_entry)
+
+def register_envs() -> None:
+    """Register the environments with Gymnasium (idempotent); also the ``gymnasium.envs`` entry point."""
+    for env_id, entry in _ENVS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point=entry)
+
+
+register_envs()

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from skillweave.core.optional import require
 from skillweave.core.validation import InvalidInputError, check_finite
 
 
@@ -208,8 +209,9 @@ class _TorchGP:
     """Exact GPyTorch model with fixed hyperparameters, one independent output per action component."""
 
     def __init__(self, x: np.ndarray, y: np.ndarray, cfg: GPPolicyConfig):
-        import gpytorch
         import torch
+
+        gpytorch = require("gpytorch", "gpytorch", "The GP policy's 'gpytorch' backend")
 
         tx = torch.as_tensor(x, dtype=torch.float64)
         ty = torch.as_tensor(y.T.copy(), dtype=torch.float64)  # (d_a, n): batched independent outputs
