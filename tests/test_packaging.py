@@ -90,7 +90,7 @@ def test_extras_hold_what_the_core_does_not_need():
         assert name not in core, name
     extras = meta["optional-dependencies"]
     assert {"ray", "gpytorch", "data", "app", "dev"} <= set(extras)
-    assert any(d.startswith("miniball") for d in extras["dev"]) and any(d.startswith("qpsolvers") for d in extras["dev"])
+    assert {"miniball", "qpsolvers"} <= {d.split(">")[0].split("[")[0] for d in extras["dev"]}
     assert "pytransform3d" in core
     assert meta["entry-points"]["gymnasium.envs"] == {"skillweave": "skillweave.envs:register_envs"}
 
