@@ -67,3 +67,7 @@ def test_data_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
     assert "LeRobot export" in capsys.readouterr().err  # the progress bar
     assert main(["data", "import", str(tmp_path / "l"), "--format", "lerobot", "--out", str(own)]) == 2
     assert "already holds a skillweave dataset" in capsys.readouterr().out
+    # --video: cameras as MP4 video features; the 6x6 frames are even-sized RGB
+    assert main(["data", "export", str(own), "--format", "lerobot", "--video", "--out", str(tmp_path / "v")]) == 0
+    assert (tmp_path / "v/videos/observation.images.head/chunk-000/file-000.mp4").is_file()
+    assert main(["data", "inspect", str(tmp_path / "v")]) == 0

@@ -252,3 +252,105 @@ def test_lerobot_writer_rejects_what_it_cannot_store(tmp_path):
     mixed = [Episode({"action": np.zeros((4, 2))}), Episode({"action": np.zeros((4, 3))})]
     with pytest.raises(InvalidInputError, match=r"episode 1: feature 'action'"):
         write_lerobot(mixed, tmp_path / "c")
+
+
+def _smooth_frames(T: int, offset: int = 0) -> np.ndarray:
+    """RGB frames whose brightness encodes the frame number (smooth, so H.264 keeps it)."""
+    v = (np.arange(offset, offset + T) * 12 + 20).astype(np.uint8)
+    return np.broadcast_to(v[:, None, None, None], (T, 16, 24, 3)).copy()
+
+
+def test_lerobot_video_features_roundtrip_close(tmp_path):
+    eps = [
+        Episode({"observation.images.head": _smooth_frames(T, i), "action": np.full((T, 2), float(i))}, {"seed": i})
+        for i, T in enumerate((5, 7))
+    ]
+    root = write_lerobot(eps, tmp_path / "ds", fps=10, video=True)
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["features"]["observation.images.head"]["dtype"] == "video"
+    assert info["video_path"] == "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
+    assert (root / "videos/observation.images.head/chunk-000/file-000.mp4").is_file()
+    assert "observation.images.head" not in pq.read_table(root / "data/chunk-000/file-000.parquet").column_names
+    rows = pq.read_table(root / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    assert rows[1]["videos/observation.images.head/from_timestamp"] == pytest.approx(0.5)
+    assert rows[1]["videos/observation.images.head/to_timestamp"] == pytest.approx(1.2)
+    back = read_lerobot(root)
+    for a, b in zip(eps, back):
+        np.testing.assert_array_equal(a["action"], b["action"])
+        got = b["observation.images.head"]
+        assert got.shape == a["observation.images.head"].shape and got.dtype == np.uint8
+        assert np.abs(got.astype(int) - a["observation.images.head"]).max() <= 3  # lossy, but close
+
+
+def test_lerobot_reads_video_written_by_another_program(tmp_path):
+    import imageio_ffmpeg
+
+    lengths = (4, 6)
+    path = tmp_path / "videos/observation.images.cam/chunk-000/file-000.mp4"
+    path.parent.mkdir(parents=True)
+    gen = imageio_ffmpeg.write_frames(
+        str(path),
+        (24, 16),
+        fps=10,
+        codec="libx264",
+        pix_fmt_out="yuv420p",
+        quality=9,
+        macro_block_size=1,
+        ffmpeg_log_level="error",
+    )
+    gen.send(None)
+    for f in _smooth_frames(sum(lengths)):
+        gen.send(f)
+    gen.close()
+    tables, rows, start = [], [], 0
+    for e, T in enumerate(lengths):
+        tables.append(
+            pa.table(
+                {
+                    "observation.state": pa.array(np.arange(T, dtype=np.float32)),
+                    "frame_index": pa.array(np.arange(T, dtype=np.int64)),
+                    "episode_index": pa.array(np.full(T, e, dtype=np.int64)),
+                    "index": pa.array(np.arange(start, start + T, dtype=np.int64)),
+                    "task_index": pa.array(np.zeros(T, dtype=np.int64)),
+                    "timestamp": pa.array(np.arange(T, dtype=np.float32) / 10),
+                }
+            )
+        )
+        rows.append(
+            {
+                "episode_index": e,
+                "tasks": ["look"],
+                "length": T,
+                "data/chunk_index": 0,
+                "data/file_index": 0,
+                "dataset_from_index": start,
+                "dataset_to_index": start + T,
+                "videos/observation.images.cam/chunk_index": 0,
+                "videos/observation.images.cam/file_index": 0,
+                "videos/observation.images.cam/from_timestamp": start / 10,
+                "videos/observation.images.cam/to_timestamp": (start + T) / 10,
+            }
+        )
+        start += T
+    (tmp_path / "data/chunk-000").mkdir(parents=True)
+    pq.write_table(pa.concat_tables(tables), tmp_path / "data/chunk-000/file-000.parquet")
+    (tmp_path / "meta/episodes/chunk-000").mkdir(parents=True)
+    pq.write_table(pa.Table.from_pylist(rows), tmp_path / "meta/episodes/chunk-000/file-000.parquet")
+    pq.write_table(pa.table({"task": ["look"], "task_index": [0]}), tmp_path / "meta/tasks.parquet")
+    scalar = {"dtype": "int64", "shape": [1], "names": None}
+    info = {
+        "codebase_version": "v3.0", "fps": 10, "total_episodes": 2, "total_frames": start,
+        "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
+        "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
+        "features": {
+            "observation.images.cam": {"dtype": "video", "shape": [16, 24, 3], "names": ["height", "width", "channel"]},
+            "observation.state": {"dtype": "float32", "shape": [1], "names": None},
+            "timestamp": {"dtype": "float32", "shape": [1], "names": None},
+            "frame_index": scalar, "episode_index": scalar, "index": scalar, "task_index": scalar,
+        },
+    }  # fmt: skip
+    (tmp_path / "meta/info.json").write_text(json.dumps(info))
+    eps = read_lerobot(tmp_path)
+    assert [len(e) for e in eps] == [4, 6]
+    # episode 1 starts at frame 4 of the shared file
+    np.testing.assert_allclose(eps[1]["observation.images.cam"][:, 8, 12, 0], 12 * np.arange(4, 10) + 20, atol=3)

@@ -44,11 +44,17 @@ def _read_lerobot(path: Path, progress_bar: bool, **_: Any) -> list[Episode]:
 
 
 def _write_lerobot(
-    episodes: Sequence[Episode], path: Path, progress_bar: bool, fps: int = 10, robot_type: str | None = None, **_: Any
+    episodes: Sequence[Episode],
+    path: Path,
+    progress_bar: bool,
+    fps: int = 10,
+    robot_type: str | None = None,
+    video: bool = False,
+    **_: Any,
 ) -> Path:
     from skillweave.data.lerobot import write_lerobot
 
-    return write_lerobot(episodes, path, fps=fps, robot_type=robot_type, progress_bar=progress_bar)
+    return write_lerobot(episodes, path, fps=fps, robot_type=robot_type, video=video, progress_bar=progress_bar)
 
 
 def _read_robomimic(path: Path, progress_bar: bool, filter_key: str | None = None, **_: Any) -> list[Episode]:
@@ -161,6 +167,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     exp.add_argument("--out", type=Path, required=True, help="LeRobot folder or robomimic .hdf5 file to create")
     exp.add_argument("--fps", type=int, default=10, help="LeRobot: frames per second")
     exp.add_argument("--robot-type", default=None, help="LeRobot: info.json robot_type")
+    exp.add_argument("--video", action="store_true", help="LeRobot: cameras as MP4 video features (lossy), not PNG")
     exp.add_argument("--env-args", default=None, help="robomimic: env_args JSON (default: a Gymnasium env)")
     ins = sub.add_parser("inspect", help="validate a dataset (skillweave, LeRobot or robomimic) and summarise it")
     ins.add_argument("path", type=Path)
@@ -202,6 +209,7 @@ def main(args: argparse.Namespace) -> int:
                 progress_bar=True,
                 fps=args.fps,
                 robot_type=args.robot_type,
+                video=args.video,
                 env_args=env_args,
             )
             console.print(f"exported {args.path} as {args.format} -> {out}")

@@ -38,6 +38,7 @@ from skillweave.core.episode import IMAGE_PREFIX, SKILL, SKILL_NAMES, Episode
 from skillweave.core.optional import require
 from skillweave.core.validation import InvalidInputError
 from skillweave.data.schema import check_consistent, make_episode, progress, skill_codes, skill_labels
+from skillweave.data.video import VideoWriter, read_video
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -57,6 +58,8 @@ DEFAULT_FEATURES: dict[str, dict[str, Any]] = {
     "index": {"dtype": "int64", "shape": [1], "names": None},
     "task_index": {"dtype": "int64", "shape": [1], "names": None},
 }
+# imageio-ffmpeg quality 9 is x264 CRF 5: near-lossless, still the plain High profile every player decodes.
+VIDEO_QUALITY = 9
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 EPISODE_COLUMN = "skillweave/episode"
 DEFAULT_TASK = "unspecified task"
@@ -68,11 +71,22 @@ def _pa() -> tuple[Any, Any]:
 
 
 # -- writing ------------------------------------------------------------------------------------------
-def _feature_spec(key: str, dtype: np.dtype, shape: tuple[int, ...]) -> dict[str, Any]:
+def _feature_spec(key: str, dtype: np.dtype, shape: tuple[int, ...], video: bool, fps: int) -> dict[str, Any]:
     if key in DEFAULT_FEATURES:
         raise InvalidInputError(f"feature {key!r} is reserved by LeRobot (it writes {sorted(DEFAULT_FEATURES)})")
     if key == SKILL:
         return {"dtype": "string", "shape": [1], "names": None}
+    if key.startswith(IMAGE_PREFIX) and video:
+        h, w, c = shape
+        if c != 3 or h % 2 or w % 2:
+            raise InvalidInputError(
+                f"video feature {key!r} needs even-sized RGB frames, got {shape}; write it as images"
+            )
+        info = {
+            "video.height": h, "video.width": w, "video.codec": "h264", "video.pix_fmt": "yuv420p",
+            "video.is_depth_map": False, "video.fps": fps, "video.channels": c, "has_audio": False,
+        }
+        return {"dtype": "video", "shape": list(shape), "names": ["height", "width", "channels"], "info": info}
     if key.startswith(IMAGE_PREFIX):
         return {"dtype": "image", "shape": list(shape), "names": ["height", "width", "channels"]}
     if len(shape) > 1:
@@ -185,9 +199,10 @@ def write_lerobot(
     root: str | Path,
     fps: int = 10,
     robot_type: str | None = None,
+    video: bool = False,
     progress_bar: bool = False,
 ) -> Path:
-    """Write episodes as a LeRobotDataset v3.0 folder (images as PNG ``image`` features).
+    """Write episodes as a LeRobotDataset v3.0 folder (images as PNG ``image`` features, or MP4 videos).
 
     Args:
         episodes: one schema throughout; features (T,) / (T, d) of a numeric or bool dtype,
@@ -195,6 +210,8 @@ def write_lerobot(
         root: dataset folder; must not contain a dataset already.
         fps: frame rate written to ``info.json`` (``timestamp`` = frame_index / fps).
         robot_type: ``info.json``'s ``robot_type``.
+        video: store cameras as ``video`` features (H.264, one MP4 per camera, episodes back to back)
+            instead of lossless PNG ``image`` features; smaller, but reading them back is lossy.
     """
     pa, pq = _pa()
     root = Path(root)
@@ -203,13 +220,15 @@ def write_lerobot(
     if int(fps) <= 0:
         raise InvalidInputError(f"fps must be positive, got {fps}")
     ref = check_consistent(episodes, "LeRobot")
-    specs = {k: _feature_spec(k, dtype, shape) for k, (dtype, shape) in ref.items()}
+    specs = {k: _feature_spec(k, dtype, shape, video, int(fps)) for k, (dtype, shape) in ref.items()}
     features = {**specs, **DEFAULT_FEATURES}
-    hf = {k: _hf_feature(s) for k, s in features.items()}
+    videos = [k for k, s in specs.items() if s["dtype"] == "video"]
+    hf = {k: _hf_feature(s) for k, s in features.items() if k not in videos}
     schema = pa.schema(
         [
             pa.field(k, _column(pa, s, episodes[0].features[k][:1] if k != SKILL else ["x"]).type)
             for k, s in specs.items()
+            if k not in videos
         ]
         + [pa.field(k, pa.from_numpy_dtype(np.dtype(s["dtype"]))) for k, s in DEFAULT_FEATURES.items()],
         metadata={"huggingface": json.dumps({"info": {"features": hf}})},
@@ -218,6 +237,9 @@ def write_lerobot(
     rows: list[dict[str, Any]] = []
     ep_stats: list[dict[str, dict[str, np.ndarray]]] = []
     file_index, file_bytes, writer, frame0 = 0, 0, None, 0
+    video_writers = {
+        k: VideoWriter(root / _format(VIDEO_PATH, 0, video_key=k), fps, VIDEO_QUALITY, pad=False) for k in videos
+    }
     try:
         for i, ep in enumerate(progress(episodes, len(episodes), "LeRobot export", progress_bar)):
             T = len(ep)
@@ -241,8 +263,10 @@ def write_lerobot(
                 writer = pq.ParquetWriter(path, schema, compression="snappy", use_dictionary=True)
             writer.write_table(table)
             file_bytes += table.nbytes
+            for k, vw in video_writers.items():
+                vw.append(ep.features[k])
             stats = {
-                k: _feature_stats(np.asarray(cols[k]), specs.get(k, {}).get("dtype") == "image")
+                k: _feature_stats(np.asarray(cols[k]), specs.get(k, {}).get("dtype") in ("image", "video"))
                 for k in features
                 if features[k]["dtype"] != "string"
             }
@@ -258,6 +282,16 @@ def write_lerobot(
                     "dataset_from_index": frame0,
                     "dataset_to_index": frame0 + T,
                     **{f"stats/{k}/{s}": v.tolist() for k, st in stats.items() for s, v in st.items()},
+                    **{
+                        f"videos/{k}/{field}": value
+                        for k in videos
+                        for field, value in (
+                            ("chunk_index", 0),
+                            ("file_index", 0),
+                            ("from_timestamp", frame0 / fps),
+                            ("to_timestamp", (frame0 + T) / fps),
+                        )
+                    },
                     "meta/episodes/chunk_index": 0,
                     "meta/episodes/file_index": 0,
                     EPISODE_COLUMN: json.dumps(
@@ -272,6 +306,8 @@ def write_lerobot(
     finally:
         if writer is not None:
             writer.close()
+        for vw in video_writers.values():
+            vw.close()
     pq.write_table(pa.Table.from_pylist(rows), _mkparent(root / _format(EPISODES_PATH, 0)))
     _write_tasks(pa, pq, root, tasks)
     stats_all = {k: _aggregate([s[k] for s in ep_stats]) for k in ep_stats[0]}
@@ -288,7 +324,7 @@ def write_lerobot(
         "fps": int(fps),
         "splits": {"train": f"0:{len(episodes)}"},
         "data_path": DATA_PATH,
-        "video_path": None,
+        "video_path": VIDEO_PATH if videos else None,
         "features": features,
     }
     _write_json(root / INFO_PATH, info)
@@ -471,8 +507,6 @@ def _video_frames(
     cache: dict[Path, np.ndarray],
     where: str,
 ) -> np.ndarray:
-    from skillweave.data.video import read_video
-
     if not info.get("video_path"):
         raise InvalidInputError(f"{where}: feature {key!r} is a video but info.json has no video_path")
     try:

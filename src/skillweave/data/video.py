@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -58,6 +59,67 @@ def caption_frames(
     return np.stack(out)
 
 
+class VideoWriter:
+    """Stream frames into an H.264 MP4 (yuv420p, plays in browsers); use as a context manager.
+
+    Args:
+        path: output ``.mp4`` (parent folders are created).
+        fps: frames per second.
+        quality: 1..10 (imageio-ffmpeg's scale; 10 is x264 CRF 0).
+        pad: pad odd heights/widths by one edge row/column (yuv420p needs even sizes); ``False`` makes
+            odd sizes an error instead, for files whose frame size must match exactly.
+    """
+
+    def __init__(self, path: str | Path, fps: float = 10.0, quality: float = 8, pad: bool = True) -> None:
+        self._ffmpeg = require("imageio_ffmpeg", "data", "MP4 videos")
+        if fps <= 0:
+            raise InvalidInputError(f"fps must be positive, got {fps}")
+        self.path, self.fps, self.quality, self.pad = Path(path), fps, quality, pad
+        self.n_frames = 0
+        self._gen: Any = None
+        self._size: tuple[int, int] | None = None
+
+    def append(self, frames: np.ndarray) -> None:
+        """Add uint8 frames (T, H, W, C); every call must have the first call's frame size."""
+        frames = _check_frames(frames)
+        pad_h, pad_w = frames.shape[1] % 2, frames.shape[2] % 2
+        if pad_h or pad_w:
+            if not self.pad:
+                raise InvalidInputError(f"{self.path}: H.264 needs even frame sizes, got {frames.shape[1:3]}")
+            frames = np.pad(frames, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
+        h, w = frames.shape[1:3]
+        if self._gen is None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._size = (h, w)
+            self._gen = self._ffmpeg.write_frames(
+                str(self.path),
+                (w, h),
+                fps=self.fps,
+                codec="libx264",
+                pix_fmt_out="yuv420p",
+                quality=self.quality,
+                macro_block_size=1,
+                ffmpeg_log_level="error",
+            )
+            self._gen.send(None)
+        elif self._size != (h, w):
+            raise InvalidInputError(f"{self.path}: frames of size {(h, w)} after frames of size {self._size}")
+        for f in frames:
+            self._gen.send(np.ascontiguousarray(f))
+        self.n_frames += len(frames)
+
+    def close(self) -> None:
+        if self._gen is not None:
+            self._gen.close()
+            self._gen = None
+
+    def __enter__(self) -> VideoWriter:
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        self.close()
+
+
 def write_video(
     frames: np.ndarray,
     path: str | Path,
@@ -65,45 +127,20 @@ def write_video(
     captions: Sequence[str | None] | None = None,
     scale: int = 1,
 ) -> Path:
-    """Write an H.264 MP4 (yuv420p, plays in browsers); width and height are padded to even sizes.
+    """Write frames as an MP4, optionally captioned and upscaled (see :func:`caption_frames`).
 
     Args:
         frames: uint8 (T, H, W, C).
-        path: output ``.mp4`` (parent folders are created).
+        path: output ``.mp4``; odd heights/widths are padded by one edge row/column.
         fps: frames per second.
-        captions: optional per-frame captions (see :func:`caption_frames`).
+        captions: optional per-frame captions.
         scale: integer upscaling of every frame.
     """
-    ffmpeg = require("imageio_ffmpeg", "data", "MP4 videos")
-    frames = (
-        caption_frames(frames, captions or [None] * len(frames), scale)
-        if (captions or scale > 1)
-        else _check_frames(frames)
-    )
-    if fps <= 0:
-        raise InvalidInputError(f"fps must be positive, got {fps}")
-    # yuv420p needs even sizes; pad (not resize) so no pixel is resampled.
-    pad_h, pad_w = frames.shape[1] % 2, frames.shape[2] % 2
-    if pad_h or pad_w:
-        frames = np.pad(frames, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    h, w = frames.shape[1:3]
-    writer = ffmpeg.write_frames(
-        str(path),
-        (w, h),
-        fps=fps,
-        codec="libx264",
-        pix_fmt_out="yuv420p",
-        quality=8,
-        macro_block_size=1,
-        ffmpeg_log_level="error",
-    )
-    writer.send(None)
-    for f in frames:
-        writer.send(np.ascontiguousarray(f))
-    writer.close()
-    return path
+    if captions or scale > 1:
+        frames = caption_frames(frames, captions or [None] * len(frames), scale)
+    with VideoWriter(path, fps) as w:
+        w.append(frames)
+    return Path(path)
 
 
 def read_video(path: str | Path) -> np.ndarray:
