@@ -354,3 +354,31 @@ def test_lerobot_reads_video_written_by_another_program(tmp_path):
     assert [len(e) for e in eps] == [4, 6]
     # episode 1 starts at frame 4 of the shared file
     np.testing.assert_allclose(eps[1]["observation.images.cam"][:, 8, 12, 0], 12 * np.arange(4, 10) + 20, atol=3)
+
+
+def test_lerobot_reads_nested_and_length_one_lists_and_rejects_wrong_shapes(tmp_path):
+    root = tmp_path / "ds"
+    _write_foreign_lerobot(root, _progress_states(np.random.default_rng(0), (5, 6, 7)))
+    # rewrite file-000 with a 2-D feature stored as nested lists and a shape-(1,) feature as 1-long lists
+    path = root / "data/chunk-000/file-000.parquet"
+    t = pq.read_table(path)
+    n = t.num_rows
+    grid = np.arange(n * 6, dtype=np.float64).reshape(n, 2, 3)
+    t = t.append_column("observation.grid", pa.array(grid.tolist(), pa.list_(pa.list_(pa.float64(), 3), 2)))
+    t = t.append_column("observation.gripper", pa.array([[float(i)] for i in range(n)], pa.list_(pa.float64())))
+    pq.write_table(t, path)
+    info = json.loads((root / "meta/info.json").read_text())
+    info["features"]["observation.grid"] = {"dtype": "float64", "shape": [2, 3], "names": None}
+    info["features"]["observation.gripper"] = {"dtype": "float64", "shape": [1], "names": None}
+    (root / "meta/info.json").write_text(json.dumps(info))
+    t2 = pq.read_table(root / "data/chunk-000/file-001.parquet")
+    t2 = t2.append_column("observation.grid", pa.array(np.zeros((7, 2, 3)).tolist(), pa.list_(pa.list_(pa.float64()))))
+    t2 = t2.append_column("observation.gripper", pa.array(np.zeros(7)))
+    pq.write_table(t2, root / "data/chunk-000/file-001.parquet")
+    eps = read_lerobot(root)
+    np.testing.assert_array_equal(eps[1]["observation.grid"], grid[5:11])
+    assert eps[1]["observation.gripper"].tolist() == [5.0, 6, 7, 8, 9, 10]
+    info["features"]["observation.grid"]["shape"] = [3, 3]
+    (root / "meta/info.json").write_text(json.dumps(info))
+    with pytest.raises(InvalidInputError, match=r"episode 0, field 'observation.grid': 30 values for 5 frames"):
+        read_lerobot(root)

@@ -28,6 +28,7 @@ def _own_episodes(rng: np.random.Generator, with_rewards: bool) -> list[Episode]
             "action": rng.normal(size=(T, 2)).astype(np.float32),
             "intervention": rng.random(T) < 0.4,
             "skill": rng.integers(0, 2, T),
+            "datagen_info/eef_pose": rng.normal(size=(T, 4, 4)),
         }
         if with_rewards:
             f["next.reward"] = rng.normal(size=T)
@@ -98,6 +99,7 @@ def _write_foreign_robomimic(
                 g.create_dataset(f"{grp}/robot0_eef_pos", data=np.roll(pos, -shift, 0))
                 g.create_dataset(f"{grp}/object", data=np.roll(rng.normal(size=(T, 10)), -shift, 0))
                 g.create_dataset(f"{grp}/agentview_image", data=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8))
+            g.create_dataset("datagen_info/eef_pose", data=np.tile(np.eye(4), (T, 1, 1)))  # as MimicGen adds
         data.attrs["total"] = sum(lengths) + total_offset
         data.attrs["env_args"] = json.dumps({"env_name": "Lift", "env_type": 1, "env_kwargs": {"control_freq": 20}})
         f.create_dataset("mask/train", data=np.array([b"demo_0", b"demo_1", b"demo_2", b"demo_3"]))
@@ -113,6 +115,7 @@ def test_robomimic_file_from_another_writer_loads_and_fits_gse(tmp_path):
     assert [len(e) for e in train] == [30, 42, 36, 48]
     assert sorted(held.features) == [
         "action",
+        "datagen_info/eef_pose",
         "next.done",
         "next.reward",
         "observation.images.agentview",
@@ -121,6 +124,7 @@ def test_robomimic_file_from_another_writer_loads_and_fits_gse(tmp_path):
         "states",
     ]
     assert held.metadata == {"demo": "demo_4"}
+    assert held["datagen_info/eef_pose"].shape == (40, 4, 4)
     np.testing.assert_array_equal(held["observation.robot0_eef_pos"], eef[4])
     gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.robot0_eef_pos",), epochs=60, n_mixtures=8))
     gse.fit(train)
@@ -154,3 +158,5 @@ def test_robomimic_writer_needs_actions_and_refuses_clashing_names(tmp_path):
         write_robomimic([Episode({"observation.state": np.zeros((3, 2))})], tmp_path / "a.hdf5")
     with pytest.raises(InvalidInputError, match=r"'rewards'.*taken"):
         write_robomimic([Episode({"action": np.zeros((3, 2)), "rewards": np.zeros(3)})], tmp_path / "b.hdf5")
+    with pytest.raises(InvalidInputError, match=r"'obs/x'.*taken"):
+        write_robomimic([Episode({"action": np.zeros((3, 2)), "obs/x": np.zeros(3)})], tmp_path / "c.hdf5")

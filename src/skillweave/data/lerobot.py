@@ -385,19 +385,25 @@ def _to_numpy(pa: Any, col: Any, ft: dict[str, Any], where: str) -> np.ndarray |
             img = np.asarray(Image.open(io.BytesIO(b)).convert("L" if shape[-1] == 1 else "RGB"))
             frames.append(img[..., None] if img.ndim == 2 else img)
         out = np.stack(frames)
-    elif pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
-        lengths = np.unique(col.value_lengths().to_numpy(zero_copy_only=False)) if len(col) else np.array([shape[0]])
-        if len(shape) != 1 or lengths.tolist() != [shape[0]]:
-            raise InvalidInputError(
-                f"{where}: rows have lengths {lengths.tolist()}, info.json says shape {list(shape)}"
-            )
-        out = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), shape[0])
+        if out.shape[1:] != shape:
+            raise InvalidInputError(f"{where}: images are {out.shape[1:]}, info.json says shape {list(shape)}")
     else:
-        if shape != (1,):
-            raise InvalidInputError(f"{where}: scalar column, but info.json says shape {list(shape)}")
-        out = col.to_numpy(zero_copy_only=False)
-    if out.shape[1:] != (shape if dtype == "image" or shape != (1,) else ()):
-        raise InvalidInputError(f"{where}: frames have shape {out.shape[1:]}, info.json says {list(shape)}")
+        # Value (shape (1,)), fixed or variable-length List (1-D), nested lists (ArrayND storage): peel
+        # the list levels, then check that the values fill (T, *shape) exactly.
+        values = col
+        while any(f(values.type) for f in (pa.types.is_list, pa.types.is_fixed_size_list, pa.types.is_large_list)):
+            lengths = values.value_lengths().to_numpy(zero_copy_only=False)
+            if len(lengths) and (lengths != lengths[0]).any():
+                raise InvalidInputError(f"{where}: ragged rows (lengths {sorted(set(lengths.tolist()))})")
+            values = values.flatten()
+        if values.null_count:
+            raise InvalidInputError(f"{where}: {values.null_count} missing (null) value(s)")
+        frame = () if shape == (1,) else shape
+        if len(values) != len(col) * int(np.prod(frame)):
+            raise InvalidInputError(
+                f"{where}: {len(values)} values for {len(col)} frames, but info.json says shape {list(shape)}"
+            )
+        out = values.to_numpy(zero_copy_only=False).reshape(len(col), *frame)
     return out if dtype == "image" else out.astype(np.dtype(dtype), copy=False)
 
 

@@ -17,9 +17,11 @@ Structure"; ``robomimic/utils/dataset.py`` reads it)::
 Mapping to episode features: ``obs/<cam>_image`` (uint8, 4-D) <-> ``observation.images.<cam>``, any other
 ``obs/<key>`` <-> ``observation.<key>``, ``actions`` <-> ``action``, ``rewards`` <-> ``next.reward``,
 ``dones`` <-> ``next.done``, ``states`` <-> ``states``. Other per-frame features (``intervention``,
-``skill`` codes) are extra datasets in the demo group, which robomimic ignores. The episode's metadata
-is the demo attr ``skillweave_metadata`` (JSON); rewards and dones that skillweave had to synthesise
-(robomimic's loader requires them) are listed in ``skillweave_synthesized`` and dropped when read back.
+``skill`` codes) are extra datasets in the demo group, which robomimic ignores; other groups in a demo
+(e.g. MimicGen's ``datagen_info``) are read as features named by their path (``datagen_info/eef_pose``).
+The episode's metadata is the demo attr ``skillweave_metadata`` (JSON); rewards and dones that skillweave
+had to synthesise (robomimic's loader requires them) are listed in ``skillweave_synthesized`` and dropped
+when read back.
 """
 
 from __future__ import annotations
@@ -91,8 +93,10 @@ def write_robomimic(
         target = (
             "obs/" + _obs_key(k) if k.startswith(OBS_PREFIX) else next((d for d, f in DEMO_KEYS.items() if f == k), k)
         )
+        top = target.split("/")[0]
         if (
-            target in ("obs", "next_obs")
+            (top in ("obs", "next_obs") and not k.startswith(OBS_PREFIX))
+            or target in ("obs", "next_obs")
             or target in targets.values()
             or (target in DEMO_KEYS and DEMO_KEYS[target] != k)
         ):
@@ -202,12 +206,14 @@ def _read_demo(g: Any, where: str) -> Episode:
         raise InvalidInputError(f"{where}: field 'actions' is missing")
     features: dict[str, np.ndarray] = {}
     synthesized = set(json.loads(g.attrs.get(SYNTH_ATTR, "[]")))
-    for key, ds in g.items():
-        if key in ("obs", "next_obs") or key in synthesized:
-            continue
-        if not hasattr(ds, "shape"):
-            raise InvalidInputError(f"{where}: field {key!r} is a group, expected a dataset")
-        features[DEMO_KEYS.get(key, key)] = ds[()]
+    # Other groups (MimicGen's datagen_info, ...) are kept as features named by their HDF5 path.
+    stack = [(key, item) for key, item in g.items() if key not in ("obs", "next_obs")]
+    while stack:
+        key, item = stack.pop()
+        if hasattr(item, "keys"):
+            stack.extend((f"{key}/{k}", v) for k, v in item.items())
+        elif key not in synthesized:
+            features[DEMO_KEYS.get(key, key)] = item[()]
     if "obs" in g:
         for key, ds in g["obs"].items():
             features[_feature_key(key, ds)] = ds[()]
