@@ -382,3 +382,17 @@ def test_lerobot_reads_nested_and_length_one_lists_and_rejects_wrong_shapes(tmp_
     (root / "meta/info.json").write_text(json.dumps(info))
     with pytest.raises(InvalidInputError, match=r"episode 0, field 'observation.grid': 30 values for 5 frames"):
         read_lerobot(root)
+
+
+def test_lerobot_image_stats_equal_numpy_on_the_pixels():
+    from skillweave.data.lerobot import QUANTILES, _feature_stats
+
+    x = np.random.default_rng(3).integers(0, 256, (7, 5, 9, 3), dtype=np.uint8)
+    x[..., 2] //= 4  # a channel that does not span 0..255
+    got = _feature_stats(x, image=True)
+    flat = x.reshape(-1, 3).astype(np.float64) / 255
+    want = {"min": flat.min(0), "max": flat.max(0), "mean": flat.mean(0), "std": flat.std(0)}
+    want |= {k: np.quantile(flat, q, axis=0) for k, q in QUANTILES.items()}
+    for k, v in want.items():
+        np.testing.assert_allclose(got[k].ravel(), v, rtol=1e-12, atol=1e-12, err_msg=k)
+    assert got["mean"].shape == (3, 1, 1) and got["count"].tolist() == [7]

@@ -127,21 +127,52 @@ def _column(pa: Any, spec: dict[str, Any], values: Any) -> Any:
     return pa.FixedSizeListArray.from_arrays(pa.array(arr.reshape(-1)), spec["shape"][0])
 
 
+def _uint8_image_stats(x: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-channel min, max, mean, std and quantiles of uint8 pixels from 256-bin histograms, equal to
+    NumPy's (linear-interpolation quantiles) on the flattened pixels but without sorting millions of them.
+
+    Args:
+        x: uint8 (T, H, W, C).
+    Returns:
+        each statistic as (C,), in pixel units.
+    """
+    flat = x.reshape(-1, x.shape[-1])
+    n = len(flat)
+    levels = np.arange(256, dtype=np.float64)
+    hist = np.stack([np.bincount(flat[:, c], minlength=256) for c in range(flat.shape[1])]).astype(np.float64)
+    mean = hist @ levels / n
+    out = {
+        "min": np.array([np.flatnonzero(h)[0] for h in hist], np.float64),
+        "max": np.array([np.flatnonzero(h)[-1] for h in hist], np.float64),
+        "mean": mean,
+        "std": np.sqrt(np.maximum((hist * (levels[None] - mean[:, None]) ** 2).sum(1) / n, 0.0)),
+    }
+    cum = np.cumsum(hist, axis=1)
+    for key, q in QUANTILES.items():
+        pos = q * (n - 1)
+        lo, frac = int(np.floor(pos)), pos - np.floor(pos)
+        # the k-th smallest pixel (0-based) is the first level whose cumulative count exceeds k
+        v_lo = np.array([np.searchsorted(c, lo, side="right") for c in cum], np.float64)
+        v_hi = np.array([np.searchsorted(c, min(lo + 1, n - 1), side="right") for c in cum], np.float64)
+        out[key] = v_lo + frac * (v_hi - v_lo)
+    return out
+
+
 def _feature_stats(x: np.ndarray, image: bool) -> dict[str, np.ndarray]:
     """LeRobot's per-feature statistics of one episode: (C, 1, 1) per channel in [0, 1] for images."""
     if image:
-        flat = x.reshape(-1, x.shape[-1]).astype(np.float64) / 255.0
+        out = {k: v / 255.0 for k, v in _uint8_image_stats(x).items()}
         shape: tuple[int, ...] = (x.shape[-1], 1, 1)
     else:
         flat = x.reshape(len(x), -1).astype(np.float64)
         shape = x.shape[1:] or (1,)
-    out = {
-        "min": flat.min(0),
-        "max": flat.max(0),
-        "mean": flat.mean(0),
-        "std": flat.std(0),
-        **{k: np.quantile(flat, q, axis=0) for k, q in QUANTILES.items()},
-    }
+        out = {
+            "min": flat.min(0),
+            "max": flat.max(0),
+            "mean": flat.mean(0),
+            "std": flat.std(0),
+            **{k: np.quantile(flat, q, axis=0) for k, q in QUANTILES.items()},
+        }
     stats = {k: v.reshape(shape) for k, v in out.items()}
     stats["count"] = np.array([len(x)])
     return stats
