@@ -130,6 +130,7 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
                     ),
                     "action": pa.array([[0.1 * t, 0.0] for t in range(T)], pa.list_(pa.float32())),
                     "next.done": pa.array([t == T - 1 for t in range(T)]),
+                    "language_instruction": pa.array(["approach" if t < T // 2 else "grasp" for t in range(T)]),
                     "timestamp": pa.array(np.arange(T, dtype=np.float32) / fps),
                     "frame_index": pa.array(np.arange(T, dtype=np.int64)),
                     "episode_index": pa.array(np.full(T, e, dtype=np.int64)),
@@ -182,6 +183,7 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
             },
             "action": {"dtype": "float32", "shape": [2], "names": ["vx", "vy"]},
             "next.done": {"dtype": "bool", "shape": [1], "names": None},
+            "language_instruction": {"dtype": "string", "shape": [1], "names": None},
             "timestamp": {"dtype": "float32", "shape": [1], "names": None},
             "frame_index": scalar,
             "episode_index": scalar,
@@ -207,7 +209,18 @@ def test_lerobot_dataset_from_another_writer_loads_and_fits_gse(tmp_path):
     _write_foreign_lerobot(tmp_path, states)
     eps = read_lerobot(tmp_path)
     assert [len(e) for e in eps] == [30, 42, 36, 48, 40]
-    assert eps[2].metadata == {"episode_index": 2, "task": "reach the goal"}
+    assert eps[2].metadata == {
+        "episode_index": 2,
+        "task": "reach the goal",
+        "language_instruction_names": ["approach", "grasp"],
+    }
+    assert eps[2]["language_instruction"].tolist() == [0] * 18 + [1] * 18
+    # an imported string feature goes out as a string feature again, and comes back the same
+    again = read_lerobot(write_lerobot(eps, tmp_path / "again", fps=10))
+    info = json.loads((tmp_path / "again/meta/info.json").read_text())
+    assert info["features"]["language_instruction"]["dtype"] == "string"
+    assert again[2].metadata == eps[2].metadata
+    np.testing.assert_array_equal(again[2]["language_instruction"], eps[2]["language_instruction"])
     np.testing.assert_array_equal(eps[3]["observation.state"], states[3].astype(np.float32))
     assert (
         eps[0]["observation.images.front"].shape == (30, 4, 4, 3)

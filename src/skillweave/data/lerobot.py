@@ -19,9 +19,10 @@ mean, std, count, q01..q99; image stats per channel in [0, 1], shape (C, 1, 1)),
     videos/<key>/chunk-000/file-000.mp4           read only: ``video`` features decoded with imageio-ffmpeg
 
 Images are written as the ``image`` feature: a struct {bytes: PNG, path: null}, as HF ``datasets.Image``
-embeds them. The skill acting at each frame is a ``string`` feature ``skill`` and interventions a ``bool``
-feature ``intervention``. A column ``skillweave/episode`` in the episode rows (JSON: the episode's
-metadata and per-frame shapes) makes own -> LeRobot -> own exact; datasets from other writers lack it.
+embeds them. The skill acting at each frame is a ``string`` feature ``skill`` (as is any feature with a
+``<key>_names`` list in the episode metadata) and interventions a ``bool`` feature ``intervention``.
+A column ``skillweave/episode`` in the episode rows (JSON: the episode's metadata and per-frame shapes)
+makes own -> LeRobot -> own exact; datasets from other writers lack it.
 """
 
 from __future__ import annotations
@@ -34,10 +35,18 @@ from typing import Any
 
 import numpy as np
 
-from skillweave.core.episode import IMAGE_PREFIX, SKILL, SKILL_NAMES, Episode
+from skillweave.core.episode import IMAGE_PREFIX, Episode
 from skillweave.core.optional import require
 from skillweave.core.validation import InvalidInputError
-from skillweave.data.schema import check_consistent, make_episode, progress, skill_codes, skill_labels
+from skillweave.data.schema import (
+    check_consistent,
+    code_labels,
+    label_codes,
+    label_features,
+    make_episode,
+    names_key,
+    progress,
+)
 from skillweave.data.video import VideoWriter, read_video
 
 CODEBASE_VERSION = "v3.0"
@@ -71,10 +80,12 @@ def _pa() -> tuple[Any, Any]:
 
 
 # -- writing ------------------------------------------------------------------------------------------
-def _feature_spec(key: str, dtype: np.dtype, shape: tuple[int, ...], video: bool, fps: int) -> dict[str, Any]:
+def _feature_spec(
+    key: str, dtype: np.dtype, shape: tuple[int, ...], labels: bool, video: bool, fps: int
+) -> dict[str, Any]:
     if key in DEFAULT_FEATURES:
         raise InvalidInputError(f"feature {key!r} is reserved by LeRobot (it writes {sorted(DEFAULT_FEATURES)})")
-    if key == SKILL:
+    if labels:
         return {"dtype": "string", "shape": [1], "names": None}
     if key.startswith(IMAGE_PREFIX) and video:
         h, w, c = shape
@@ -251,13 +262,14 @@ def write_lerobot(
     if int(fps) <= 0:
         raise InvalidInputError(f"fps must be positive, got {fps}")
     ref = check_consistent(episodes, "LeRobot")
-    specs = {k: _feature_spec(k, dtype, shape, video, int(fps)) for k, (dtype, shape) in ref.items()}
+    strings = set(label_features(episodes[0]))
+    specs = {k: _feature_spec(k, dtype, shape, k in strings, video, int(fps)) for k, (dtype, shape) in ref.items()}
     features = {**specs, **DEFAULT_FEATURES}
     videos = [k for k, s in specs.items() if s["dtype"] == "video"]
     hf = {k: _hf_feature(s) for k, s in features.items() if k not in videos}
     schema = pa.schema(
         [
-            pa.field(k, _column(pa, s, episodes[0].features[k][:1] if k != SKILL else ["x"]).type)
+            pa.field(k, _column(pa, s, ["x"] if k in strings else episodes[0].features[k][:1]).type)
             for k, s in specs.items()
             if k not in videos
         ]
@@ -278,7 +290,7 @@ def write_lerobot(
             task = task if isinstance(task, str) else str(task)
             if task not in tasks:
                 tasks.append(task)
-            cols = {k: ep.features[k] if k != SKILL else skill_labels(ep, f"episode {i}") for k in specs}
+            cols = {k: code_labels(ep, k, f"episode {i}") if k in strings else ep.features[k] for k in specs}
             cols["timestamp"] = np.arange(T, dtype=np.float32) / np.float32(fps)
             cols["frame_index"] = np.arange(T, dtype=np.int64)
             cols["episode_index"] = np.full(T, i, dtype=np.int64)
@@ -441,10 +453,11 @@ def _to_numpy(pa: Any, col: Any, ft: dict[str, Any], where: str) -> np.ndarray |
 def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
     """Load every episode of a LeRobotDataset v3 folder, validated against ``meta/info.json``.
 
-    Feature shapes (1,) give (T,) arrays; the ``skill`` string feature becomes integer codes with
-    ``metadata['skill_names']``; ``video`` features are decoded from their MP4 files. Errors name the file,
-    the episode and the field: a missing column, rows that do not add up to the episode's ``length``,
-    frame indices that do not run 0..T-1, NaNs, shapes that disagree with ``info.json``.
+    Feature shapes (1,) give (T,) arrays; ``string`` features (``skill``, a language instruction, ...)
+    become integer codes with ``metadata['<key>_names']``; ``video`` features are decoded from their MP4
+    files. Errors name the file, the episode and the field: a missing column, rows that do not add up to
+    the episode's ``length``, frame indices that do not run 0..T-1, NaNs, shapes that disagree with
+    ``info.json``.
     """
     pa, pq = _pa()
     root = Path(root)
@@ -512,10 +525,10 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
                 arrays[k] = _video_frames(info, root, row, k, fps, T, videos, where)
                 continue
             arrays[k] = _to_numpy(pa, part.column(k), ft, f"{where}, field {k!r}")
-        if SKILL in arrays and features[SKILL]["dtype"] == "string":
-            arrays[SKILL], meta[SKILL_NAMES] = skill_codes(
-                arrays[SKILL], meta.get(SKILL_NAMES), f"{where}, field {SKILL!r}"
-            )
+        for k in own:
+            if features[k]["dtype"] == "string":
+                nk = names_key(k)
+                arrays[k], meta[nk] = label_codes(arrays[k], meta.get(nk), k, f"{where}, field {k!r}")
         for k, shape in extra.get("frame_shapes", {}).items():
             if k in arrays:
                 arrays[k] = np.asarray(arrays[k]).reshape(T, *shape)

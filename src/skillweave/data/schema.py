@@ -1,5 +1,6 @@
 """How skillweave episodes meet foreign dataset schemas: validated construction that names its source,
-and the per-frame skill annotation (integer codes in an :class:`Episode`, names in LeRobot files).
+one schema per export, and per-frame string features such as the acting skill (integer codes plus a
+``<key>_names`` list in an :class:`Episode`, strings in LeRobot files).
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ from typing import Any, TypeVar
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillweave.core.episode import SKILL, SKILL_NAMES, Episode
+from skillweave.core.episode import SKILL, Episode
 from skillweave.core.validation import InvalidInputError
 
 T = TypeVar("T")
@@ -55,30 +56,43 @@ def check_consistent(episodes: Sequence[Episode], fmt: str) -> dict[str, tuple[n
     return ref
 
 
-def skill_labels(episode: Episode, where: str) -> list[str]:
-    """Per-frame skill names of an episode's integer ``skill`` codes (into ``metadata['skill_names']``)."""
-    codes = episode[SKILL]
-    names = episode.metadata.get(SKILL_NAMES)
+def names_key(feature: str) -> str:
+    """Metadata key naming the labels of a per-frame string feature kept as integer codes (``skill`` ->
+    ``skill_names``): safetensors stores no strings, so an :class:`Episode` holds codes (T,) into that list."""
+    return f"{feature}_names"
+
+
+def label_features(episode: Episode) -> list[str]:
+    """Features to write as strings: ``skill`` and every feature whose ``<key>_names`` is in the metadata."""
+    return [k for k in episode.features if k == SKILL or names_key(k) in episode.metadata]
+
+
+def code_labels(episode: Episode, key: str, where: str) -> list[str]:
+    """Per-frame labels of the integer codes ``episode[key]`` (into ``metadata['<key>_names']``)."""
+    codes, nk = episode[key], names_key(key)
+    names = episode.metadata.get(nk)
     if codes.ndim != 1 or codes.dtype.kind not in "iu":
         raise InvalidInputError(
-            f"{where}: feature {SKILL!r} must be integer codes of shape (T,), got {codes.dtype} {codes.shape}"
+            f"{where}: feature {key!r} must be integer codes of shape (T,), got {codes.dtype} {codes.shape}"
         )
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise InvalidInputError(f"{where}: feature {SKILL!r} needs metadata[{SKILL_NAMES!r}], a list of skill names")
+        raise InvalidInputError(f"{where}: feature {key!r} needs metadata[{nk!r}], a list of names")
     if codes.size and (codes.min() < 0 or codes.max() >= len(names)):
         raise InvalidInputError(
-            f"{where}: {SKILL!r} codes span [{codes.min()}, {codes.max()}] but there are {len(names)} names"
+            f"{where}: {key!r} codes span [{codes.min()}, {codes.max()}] but {nk} has {len(names)} names"
         )
     return [names[c] for c in codes.tolist()]
 
 
-def skill_codes(labels: Sequence[str], names: Sequence[str] | None, where: str) -> tuple[np.ndarray, list[str]]:
-    """array (T,) int64 codes of per-frame skill names, and the name list (first appearance if not given)."""
+def label_codes(
+    labels: Sequence[str], names: Sequence[str] | None, key: str, where: str
+) -> tuple[np.ndarray, list[str]]:
+    """array (T,) int64 codes of per-frame labels, and the name list (order of first appearance if not given)."""
     known = list(names) if names is not None else list(dict.fromkeys(labels))
     index = {n: i for i, n in enumerate(known)}
     unknown = sorted(set(labels) - set(index))
     if unknown:
-        raise InvalidInputError(f"{where}: skill name(s) {unknown} are not in {SKILL_NAMES} {known}")
+        raise InvalidInputError(f"{where}: label(s) {unknown} are not in {names_key(key)} {known}")
     return np.array([index[s] for s in labels], dtype=np.int64), known
 
 
