@@ -71,3 +71,32 @@ def test_data_cli_reports_bad_input_with_exit_code_2(tmp_path, capsys):
     assert main(["data", "export", str(own), "--format", "lerobot", "--video", "--out", str(tmp_path / "v")]) == 0
     assert (tmp_path / "v/videos/observation.images.head/chunk-000/file-000.mp4").is_file()
     assert main(["data", "inspect", str(tmp_path / "v")]) == 0
+
+
+def test_inspect_gse_reads_held_out_demos_from_lerobot_and_robomimic(tmp_path, capsys):
+    import torch
+
+    from skillweave.data import write_lerobot, write_robomimic
+    from skillweave.scoring import GoalScoreEstimator, GSEConfig
+
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(0)
+
+    def demo(T: int) -> Episode:
+        s = np.linspace(0, 1, T)
+        x = np.stack([s, np.sin(2 * s)], 1) + rng.normal(0, 0.01, (T, 2))
+        return Episode({"observation.state": x, "action": np.zeros((T, 2))})
+
+    gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.state",), epochs=60, batch_size=32, n_mixtures=4))
+    gse.fit([demo(T) for T in (30, 40, 35)])
+    gse.save(tmp_path / "gse")
+    held = [demo(33), demo(45)]
+    for path in (write_lerobot(held, tmp_path / "held_lr"), write_robomimic(held, tmp_path / "held.hdf5")):
+        out = tmp_path / f"out_{path.name}"
+        capsys.readouterr()
+        assert (
+            main(["inspect", "gse", "--model", str(tmp_path / "gse"), "--episodes", str(path), "--out", str(out)]) == 0
+        )
+        metrics = json.loads((out / "gse-metrics.json").read_text())
+        assert (out / "gse-traces.png").is_file()
+        assert metrics["spearman_heldout"] > 0.9, metrics

@@ -4,7 +4,7 @@ LeRobotDataset v3.0 and robomimic HDF5 import/export, and MP4 videos of runs.
 The format modules import their optional packages (``pip install 'skillweave[data]'``) only when called.
 """
 
-from skillweave.data.convert import export_dataset, import_dataset, inspect_dataset
+from skillweave.data.convert import export_dataset, import_dataset, inspect_dataset, load_dataset
 from skillweave.data.lerobot import read_lerobot, write_lerobot
 from skillweave.data.recorder import DatasetReport, EpisodeRecorder, load_episodes, save_episodes
 from skillweave.data.robomimic import read_robomimic, write_robomimic
@@ -18,6 +18,7 @@ __all__ = [
     "frame_strip",
     "import_dataset",
     "inspect_dataset",
+    "load_dataset",
     "load_episodes",
     "read_lerobot",
     "read_robomimic",

@@ -20,7 +20,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from skillweave.core.episode import INTERVENTION, SKILL, SKILL_NAMES, Episode
+from skillweave.core.episode import INTERVENTION, SKILL, SKILL_NAMES, Episode, check_episodes
 from skillweave.core.optional import MissingExtraError
 from skillweave.core.validation import InvalidInputError
 from skillweave.data.recorder import INDEX_FILE, load_episodes
@@ -143,14 +143,35 @@ def summarize(episodes: Sequence[Episode]) -> dict[str, Any]:
     return out
 
 
+def load_dataset(
+    path: str | Path, fmt: str | None = None, keys: Sequence[str] = (), progress_bar: bool = False, **options: Any
+) -> list[Episode]:
+    """Validated episodes of a skillweave recorder folder, a LeRobot v3 folder or a robomimic file.
+
+    Args:
+        path: the dataset.
+        fmt: ``"skillweave"``, ``"lerobot"`` or ``"robomimic"`` (default: detected from ``path``).
+        keys: features every episode must have, with one per-frame shape (``check_episodes``).
+        options: format options, e.g. ``filter_key`` for robomimic.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InvalidInputError(f"{path} does not exist")
+    fmt = fmt or detect_format(path)
+    if fmt == OWN:
+        return load_episodes(path, keys=keys)
+    episodes = _get_format(fmt).read(path, progress_bar=progress_bar, **options)
+    check_episodes(episodes, keys)
+    return episodes
+
+
 def inspect_dataset(path: str | Path, fmt: str | None = None, **options: Any) -> dict[str, Any]:
     """Validate a dataset (own, LeRobot or robomimic) and summarise it; see :func:`summarize`."""
     path = Path(path)
     if not path.exists():
         raise InvalidInputError(f"{path} does not exist")
     fmt = fmt or detect_format(path)
-    episodes = load_episodes(path) if fmt == OWN else _get_format(fmt).read(path, progress_bar=False, **options)
-    return {"path": str(path), "format": fmt, **summarize(episodes)}
+    return {"path": str(path), "format": fmt, **summarize(load_dataset(path, fmt, **options))}
 
 
 # -- command line ---------------------------------------------------------------------------------------

@@ -75,7 +75,8 @@ def plot_predictions(
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--vae", type=Path, required=True, help="VAE checkpoint folder")
     parser.add_argument("--dynamics", type=Path, required=True, help="MLPDynamics checkpoint folder of one skill")
-    parser.add_argument("--episodes", type=Path, required=True, help="dataset folder of that skill's rollouts")
+    parser.add_argument("--episodes", type=Path, required=True,
+                        help="that skill's rollouts: skillweave folder, LeRobot v3 folder or robomimic file")
     parser.add_argument("--image-key", default="observation.images.top")
     parser.add_argument("--stride", type=int, default=3, help="env steps per dynamics step")
     parser.add_argument("--n-steps", type=int, default=5)
@@ -83,11 +84,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from skillweave.data import load_episodes
+    from skillweave.data import load_dataset
 
     vae = VAE.load(args.vae)
     model = MLPDynamics.load(args.dynamics)
-    episodes = load_episodes(args.episodes, keys=[args.image_key])
+    episodes = load_dataset(args.episodes, keys=[args.image_key])
     latents = [vae.encode(e[args.image_key]) for e in episodes]
     err = dynamics_error(model, latents, args.stride, args.n_steps)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -77,7 +77,8 @@ def add_latents(
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, required=True, help="GSE checkpoint folder")
-    parser.add_argument("--episodes", type=Path, required=True, help="dataset folder of held-out demonstrations")
+    parser.add_argument("--episodes", type=Path, required=True,
+                        help="held-out demonstrations: skillweave folder, LeRobot v3 folder or robomimic file")
     parser.add_argument(
         "--vae",
         type=Path,
@@ -89,10 +90,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from skillweave.data import load_episodes
+    from skillweave.data import load_dataset
 
     gse = GoalScoreEstimator.load(args.model)
-    episodes = load_episodes(args.episodes)
+    episodes = load_dataset(args.episodes)
     missing = [k for k in gse.config.feature_keys if k not in episodes[0].features]
     if missing and args.vae is not None:
         from skillweave.dynamics.vae import VAE
