@@ -158,5 +158,9 @@ def test_robomimic_writer_needs_actions_and_refuses_clashing_names(tmp_path):
         write_robomimic([Episode({"observation.state": np.zeros((3, 2))})], tmp_path / "a.hdf5")
     with pytest.raises(InvalidInputError, match=r"'rewards'.*taken"):
         write_robomimic([Episode({"action": np.zeros((3, 2)), "rewards": np.zeros(3)})], tmp_path / "b.hdf5")
+    ep = Episode({"action": np.zeros((3, 2)), "skill": np.zeros(3, np.int64)}, {"skill_names": ["a"]})
+    with pytest.raises(InvalidInputError, match=r"filter key 'valid' names episodes \[4\]"):
+        write_robomimic([ep], tmp_path / "d.hdf5", filter_keys={"valid": [4]})
+    assert list(tmp_path.glob("d.hdf5*")) == []
     with pytest.raises(InvalidInputError, match=r"'obs/x'.*taken"):
         write_robomimic([Episode({"action": np.zeros((3, 2)), "obs/x": np.zeros(3)})], tmp_path / "c.hdf5")

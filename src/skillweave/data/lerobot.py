@@ -370,6 +370,7 @@ def write_lerobot(
         "video_path": VIDEO_PATH if videos else None,
         "features": features,
     }
+    # info.json last: the reader starts from it, so an export that failed part-way is never read as whole.
     _write_json(root / INFO_PATH, info)
     return root
 

@@ -112,34 +112,40 @@ def write_robomimic(
         }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    with h5py.File(tmp, "w") as f:
-        data = f.create_group("data")
-        for i, ep in enumerate(progress(episodes, len(episodes), "robomimic export", progress_bar)):
-            g = data.create_group(f"demo_{i}")
-            T = len(ep)
-            g.attrs["num_samples"] = T
-            g.attrs[META_ATTR] = json.dumps(ep.metadata)
-            synthesized = []
-            for k, target in targets.items():
-                g.create_dataset(target, data=ep.features[k])
-                if target.startswith("obs/"):
-                    nxt = np.concatenate([ep.features[k][1:], ep.features[k][-1:]])
-                    g.create_dataset("next_" + target, data=nxt)
-            # robomimic's SequenceDataset loads rewards and dones for every demo.
-            if "rewards" not in g:
-                g.create_dataset("rewards", data=np.zeros(T, np.float64))
-                synthesized.append("rewards")
-            if "dones" not in g:
-                g.create_dataset("dones", data=(np.arange(T) == T - 1).astype(np.int64))
-                synthesized.append("dones")
-            g.attrs[SYNTH_ATTR] = json.dumps(synthesized)
-        data.attrs["total"] = sum(len(ep) for ep in episodes)
-        data.attrs["env_args"] = json.dumps(dict(env_args))
-        for name, idx in (filter_keys or {}).items():
-            bad = [j for j in idx if not 0 <= j < len(episodes)]
-            if bad:
-                raise InvalidInputError(f"filter key {name!r} names episodes {bad}, there are {len(episodes)}")
-            f.create_dataset(f"mask/{name}", data=np.array([f"demo_{j}" for j in idx], dtype="S"))
+    for name, idx in (filter_keys or {}).items():
+        bad = [j for j in idx if not 0 <= j < len(episodes)]
+        if bad:
+            raise InvalidInputError(f"filter key {name!r} names episodes {bad}, there are {len(episodes)}")
+    # Written under a temporary name and renamed when complete: a failed export leaves no partial file.
+    try:
+        with h5py.File(tmp, "w") as f:
+            data = f.create_group("data")
+            for i, ep in enumerate(progress(episodes, len(episodes), "robomimic export", progress_bar)):
+                g = data.create_group(f"demo_{i}")
+                T = len(ep)
+                g.attrs["num_samples"] = T
+                g.attrs[META_ATTR] = json.dumps(ep.metadata)
+                synthesized = []
+                for k, target in targets.items():
+                    g.create_dataset(target, data=ep.features[k])
+                    if target.startswith("obs/"):
+                        nxt = np.concatenate([ep.features[k][1:], ep.features[k][-1:]])
+                        g.create_dataset("next_" + target, data=nxt)
+                # robomimic's SequenceDataset loads rewards and dones for every demo.
+                if "rewards" not in g:
+                    g.create_dataset("rewards", data=np.zeros(T, np.float64))
+                    synthesized.append("rewards")
+                if "dones" not in g:
+                    g.create_dataset("dones", data=(np.arange(T) == T - 1).astype(np.int64))
+                    synthesized.append("dones")
+                g.attrs[SYNTH_ATTR] = json.dumps(synthesized)
+            data.attrs["total"] = sum(len(ep) for ep in episodes)
+            data.attrs["env_args"] = json.dumps(dict(env_args))
+            for name, idx in (filter_keys or {}).items():
+                f.create_dataset(f"mask/{name}", data=np.array([f"demo_{j}" for j in idx], dtype="S"))
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     tmp.replace(path)
     return path
 
