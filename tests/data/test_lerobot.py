@@ -409,3 +409,12 @@ def test_lerobot_image_stats_equal_numpy_on_the_pixels():
     for k, v in want.items():
         np.testing.assert_allclose(got[k].ravel(), v, rtol=1e-12, atol=1e-12, err_msg=k)
     assert got["mean"].shape == (3, 1, 1) and got["count"].tolist() == [7]
+
+
+def test_lerobot_export_is_byte_reproducible_whatever_the_feature_order(tmp_path):
+    eps = _own_episodes(np.random.default_rng(5))
+    shuffled = [Episode(dict(reversed(list(e.features.items()))), e.metadata) for e in eps]
+    a, b = write_lerobot(eps, tmp_path / "a"), write_lerobot(shuffled, tmp_path / "b")
+    for rel in ("meta/info.json", "meta/stats.json", "data/chunk-000/file-000.parquet", "meta/tasks.parquet",
+                "meta/episodes/chunk-000/file-000.parquet"):  # fmt: skip
+        assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel

@@ -123,7 +123,9 @@ def export_dataset(src: str | Path, fmt: str, out: str | Path, progress_bar: boo
 def summarize(episodes: Sequence[Episode]) -> dict[str, Any]:
     """JSON-able facts of a validated episode list: counts, lengths, features, tasks, skills, interventions."""
     lengths = np.array([len(e) for e in episodes])
-    feats = {k: {"dtype": str(v.dtype), "frame_shape": list(v.shape[1:])} for k, v in episodes[0].features.items()}
+    feats = {
+        k: {"dtype": str(v.dtype), "frame_shape": list(v.shape[1:])} for k, v in sorted(episodes[0].features.items())
+    }
     out: dict[str, Any] = {
         "episodes": len(episodes),
         "frames": int(lengths.sum()),

@@ -340,7 +340,7 @@ def write_lerobot(
                     EPISODE_COLUMN: json.dumps(
                         {
                             "metadata": ep.metadata,
-                            "frame_shapes": {k: list(v.shape[1:]) for k, v in ep.features.items()},
+                            "frame_shapes": {k: list(ep.features[k].shape[1:]) for k in sorted(ep.features)},
                         }
                     ),
                 }

@@ -37,7 +37,8 @@ def check_consistent(episodes: Sequence[Episode], fmt: str) -> dict[str, tuple[n
     """
     if not episodes:
         raise InvalidInputError(f"nothing to export as {fmt}: the episode list is empty")
-    ref = {k: (v.dtype, v.shape[1:]) for k, v in episodes[0].features.items()}
+    # Sorted, so the files written do not depend on the order the features were recorded in.
+    ref = {k: (v.dtype, v.shape[1:]) for k, v in sorted(episodes[0].features.items())}
     for i, ep in enumerate(episodes):
         if set(ep.features) != set(ref):
             raise InvalidInputError(
