@@ -177,12 +177,13 @@ def _feature_stats(x: np.ndarray, image: bool) -> dict[str, np.ndarray]:
     else:
         flat = x.reshape(len(x), -1).astype(np.float64)
         shape = x.shape[1:] or (1,)
+        qs = np.quantile(flat, list(QUANTILES.values()), axis=0)  # one call: most of the export's time
         out = {
             "min": flat.min(0),
             "max": flat.max(0),
             "mean": flat.mean(0),
             "std": flat.std(0),
-            **{k: np.quantile(flat, q, axis=0) for k, q in QUANTILES.items()},
+            **dict(zip(QUANTILES, qs)),
         }
     stats = {k: v.reshape(shape) for k, v in out.items()}
     stats["count"] = np.array([len(x)])
@@ -479,7 +480,7 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
             f"{root}: info.json says {info['total_episodes']} episodes, meta/episodes has {len(rows)}"
         )
     own = [k for k, ft in features.items() if k not in DEFAULT_FEATURES]
-    tables: dict[Path, Any] = {}
+    tables: dict[Path, tuple[Any, dict[int, np.ndarray]]] = {}
     videos: dict[Path, np.ndarray] = {}
     episodes = []
     for row in progress(rows, len(rows), "LeRobot import", progress_bar):
@@ -487,22 +488,14 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
         where = f"{root} episode {e}"
         path = root / info["data_path"].format(chunk_index=row["data/chunk_index"], file_index=row["data/file_index"])
         if path not in tables:
-            if not path.is_file():
-                raise InvalidInputError(f"{where}: its data file {path.relative_to(root)} is missing")
-            tables[path] = pq.read_table(path)
-        table = tables[path]
-        missing = [
-            k
-            for k in ("episode_index", *own)
-            if k not in table.column_names and features.get(k, {}).get("dtype") != "video"
-        ]
-        if missing:
-            raise InvalidInputError(f"{where}: {path.relative_to(root)} lacks column(s) {missing} named in info.json")
-        sel = np.flatnonzero(table.column("episode_index").to_numpy(zero_copy_only=False) == e)
+            tables[path] = _read_data_file(pq, path, own, features, where, root)
+        table, rows_of = tables[path]
+        sel = rows_of.get(e, np.zeros(0, np.int64))
         T = int(row["length"])
         if len(sel) != T:
             raise InvalidInputError(f"{where}: {len(sel)} rows in {path.relative_to(root)}, but its length is {T}")
-        part = table.take(pa.array(sel))
+        contiguous = T > 0 and sel[-1] - sel[0] == T - 1
+        part = table.slice(int(sel[0]), T) if contiguous else table.take(pa.array(sel))
         if "frame_index" in part.column_names:
             fi = part.column("frame_index").to_numpy(zero_copy_only=False)
             if not np.array_equal(fi, np.arange(T)):
@@ -535,6 +528,24 @@ def read_lerobot(root: str | Path, progress_bar: bool = False) -> list[Episode]:
                 arrays[k] = np.asarray(arrays[k]).reshape(T, *shape)
         episodes.append(make_episode(arrays, meta, where))
     return episodes
+
+
+def _read_data_file(
+    pq: Any, path: Path, own: Sequence[str], features: dict[str, dict[str, Any]], where: str, root: Path
+) -> tuple[Any, dict[int, np.ndarray]]:
+    """A data file's table and its row numbers per episode index (grouped once, not scanned per episode)."""
+    if not path.is_file():
+        raise InvalidInputError(f"{where}: its data file {path.relative_to(root)} is missing")
+    # One chunk per column: the writer's row groups would otherwise make every per-episode slice walk them.
+    table = pq.read_table(path).combine_chunks()
+    need = ["episode_index", *(k for k in own if features[k]["dtype"] != "video")]
+    missing = [k for k in need if k not in table.column_names]
+    if missing:
+        raise InvalidInputError(f"{where}: {path.relative_to(root)} lacks column(s) {missing} named in info.json")
+    ep = table.column("episode_index").to_numpy(zero_copy_only=False)
+    order = np.argsort(ep, kind="stable")
+    keys, starts, counts = np.unique(ep[order], return_index=True, return_counts=True)
+    return table, {int(k): order[a : a + n] for k, a, n in zip(keys, starts, counts)}
 
 
 def _read_tasks(pq: Any, root: Path) -> dict[int, str]:
