@@ -16,6 +16,7 @@ from typing import Any
 
 from tqdm.auto import tqdm
 
+from skillweave.core.optional import require
 from skillweave.sweep_cache import CellCache, cell_key
 
 LOOPBACK = "127.0.0.1"
@@ -147,7 +148,7 @@ def _run_ray(
     desc: str,
     store: Callable[[int, Any], None],
 ) -> None:
-    import ray
+    ray = require("ray", "ray", "Sweeps on the Ray backend")
 
     if not ray.is_initialized():
         address = backend.address or os.environ.get("RAY_ADDRESS")
