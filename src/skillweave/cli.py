@@ -48,6 +48,13 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, default=None, help="output folder (default: outputs/NAME)")
     _add_backend_args(rep)
 
+    srv = sub.add_parser("serve", help="local web app: teleoperate with LfII, node Q&A, label paths, watch traces")
+    srv.add_argument("--task", default="navigation2d", help="teleoperation task the page opens with")
+    srv.add_argument("--port", type=int, default=8765)
+    srv.add_argument("--host", default="127.0.0.1", help="bind address (default: localhost only)")
+    srv.add_argument("--data", type=Path, default=Path("outputs/app"), help="recordings, answers and labels")
+    srv.add_argument("--traces", type=Path, default=Path("outputs"), help="folder searched for *trace*.json")
+
     ins = sub.add_parser("inspect", help="diagnostics for saved traces and models")
     ins_sub = ins.add_subparsers(dest="what", required=True)
     for name, (module, help_) in INSPECTORS.items():
@@ -79,6 +86,10 @@ def main(argv: list[str] | None = None) -> int:
         module.run(config, out, _backend(args))
         console.print(f"[green]{args.name}[/green] done in {time.perf_counter() - t0:.1f}s -> {out}")
         return 0
+    if args.command == "serve":
+        from skillweave.app.serve import main as serve_main
+
+        return serve_main(args, console)
     if args.command == "inspect":
         if getattr(args, "_missing", False):
             console.print(f"[red]inspect {args.what} is not available in this build[/red]")

@@ -1,0 +1,282 @@
+"""FastAPI app: static page, ``/health``, the teleop websocket and the JSON endpoints of the other pages.
+
+Everything a client sends passes :func:`protocol.parse` (size limit, JSON, schema); library errors
+(:class:`InvalidInputError`: unknown user type, node out of range...) become ``{"error": ...}`` answers the
+page shows, and the server keeps running. The teleop websocket ticks at the control rate per tab.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import socket
+import threading
+import time
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import uvicorn
+from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from starlette.concurrency import run_in_threadpool
+
+from skillweave.core.validation import InvalidInputError
+
+from .composition import find_traces, load_trace_text, trace_view
+from .labelling import LabelConfig, LabelSession
+from .protocol import (
+    MAX_HTTP_BODY,
+    MAX_TRACE_BODY,
+    MAX_WS_MESSAGE,
+    TELEOP_ADAPTER,
+    FinishMsg,
+    KeysMsg,
+    LabelAnswer,
+    LabelSettings,
+    LfiiMsg,
+    PingMsg,
+    ProtocolError,
+    QAAnswer,
+    ResetMsg,
+    StartMsg,
+    parse,
+)
+from .qa import QASession
+from .teleop import TASKS, TeleopConfig, TeleopSession, TeleopStore, check_task
+
+STATIC = resources.files("skillweave.app") / "static"
+WS_HARD_LIMIT = 64 * 1024  # uvicorn closes the connection (1009) above this; below it the handler answers
+
+
+@dataclass
+class AppConfig:
+    """Args:
+    data_dir: where recordings (``navigation2d/``), Q&A answers and labels (``labels/``) are kept.
+    traces_dir: searched for ``*trace*.json`` files the composition page can open.
+    task: the teleop task the page selects first.
+    """
+
+    data_dir: Path = Path("outputs/app")
+    traces_dir: Path = Path("outputs")
+    task: str = "navigation2d"
+    teleop: TeleopConfig = field(default_factory=TeleopConfig)
+    label: LabelConfig = field(default_factory=LabelConfig)
+    qa_samples: int = 20
+
+
+def _error(status: int, message: str) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+async def _body(request: Request, schema: Any, limit: int = MAX_HTTP_BODY) -> Any:
+    """Read at most ``limit`` bytes (a lying Content-Length cannot make us buffer more), then parse."""
+    declared = request.headers.get("content-length")
+    if declared is not None and declared.isdigit() and int(declared) > limit:
+        raise ProtocolError(f"body of {declared} bytes exceeds the {limit}-byte limit", 413)
+    chunks, size = [], 0
+    async for chunk in request.stream():
+        size += len(chunk)
+        if size > limit:
+            raise ProtocolError(f"body exceeds the {limit}-byte limit", 413)
+        chunks.append(chunk)
+    return parse(b"".join(chunks), schema, limit)
+
+
+def create_app(config: AppConfig | None = None) -> FastAPI:
+    cfg = config or AppConfig()
+    check_task(cfg.task)
+    data_dir = Path(cfg.data_dir)
+    store = TeleopStore(data_dir / "navigation2d", cfg.teleop)
+    qa = QASession(data_dir / "navigation2d", cfg.teleop.lfii.nodes, n_samples=cfg.qa_samples)
+    (data_dir / "labels").mkdir(parents=True, exist_ok=True)
+    labels = LabelSession(data_dir / "labels", cfg.label)
+    app = FastAPI(title="skillweave", docs_url=None, redoc_url=None, openapi_url=None)
+    app.state.store, app.state.qa, app.state.labels = store, qa, labels
+
+    @app.exception_handler(ProtocolError)
+    async def _protocol(_: Request, e: ProtocolError) -> JSONResponse:
+        return _error(e.status, str(e))
+
+    @app.exception_handler(InvalidInputError)
+    async def _invalid(_: Request, e: InvalidInputError) -> JSONResponse:
+        return _error(400, str(e))
+
+    @app.get("/health")
+    async def health() -> dict[str, str]:
+        return {"status": "ok"}
+
+    @app.get("/")
+    async def index() -> FileResponse:
+        return FileResponse(str(STATIC / "index.html"), media_type="text/html")
+
+    app.mount("/static", StaticFiles(directory=str(STATIC)), name="static")
+
+    @app.get("/api/config")
+    async def api_config() -> dict[str, Any]:
+        return {"task": cfg.task, "tasks": list(TASKS), "control_hz": cfg.teleop.control_hz,
+                "limits": {"ws_message": MAX_WS_MESSAGE, "http_body": MAX_HTTP_BODY, "trace": MAX_TRACE_BODY}}
+
+    # --- visual Q&A -----------------------------------------------------------------------------
+    @app.get("/api/qa")
+    async def qa_state() -> dict[str, Any]:
+        return qa.state()
+
+    @app.post("/api/qa/build")
+    async def qa_build() -> dict[str, Any]:
+        await run_in_threadpool(qa.build)
+        return qa.state()
+
+    @app.post("/api/qa/answer")
+    async def qa_answer(request: Request) -> dict[str, Any]:
+        a: QAAnswer = await _body(request, QAAnswer)
+        qa.answer(a.node, a.salient)
+        return qa.state()
+
+    # --- labelling --------------------------------------------------------------------------------
+    @app.get("/api/label")
+    async def label_state() -> dict[str, Any]:
+        labels.start()  # the model fits on first use, so the other pages never wait for it
+        return await run_in_threadpool(labels.state)
+
+    @app.post("/api/label/settings")
+    async def label_settings(request: Request) -> dict[str, Any]:
+        s: LabelSettings = await _body(request, LabelSettings)
+        labels.configure(s.user_type, s.scene)
+        return await run_in_threadpool(labels.state)
+
+    @app.post("/api/label/answer")
+    async def label_answer(request: Request) -> dict[str, Any]:
+        a: LabelAnswer = await _body(request, LabelAnswer)
+        await run_in_threadpool(labels.label, a.query_id, a.valid)
+        return await run_in_threadpool(labels.state)
+
+    # --- composition traces ---------------------------------------------------------------------
+    @app.get("/api/traces")
+    async def traces() -> dict[str, Any]:
+        return {"traces": sorted(find_traces(Path(cfg.traces_dir)))}
+
+    @app.get("/api/trace")
+    async def trace_get(name: str) -> Any:
+        known = find_traces(Path(cfg.traces_dir))
+        if name not in known:  # only listed files: no path from the client reaches the filesystem
+            return _error(404, f"unknown trace {name!r}; available: {', '.join(sorted(known)) or 'none'}")
+        return trace_view(load_trace_text(known[name].read_bytes()), name)
+
+    @app.post("/api/trace")
+    async def trace_post(request: Request) -> dict[str, Any]:
+        declared = request.headers.get("content-length")
+        if declared is not None and declared.isdigit() and int(declared) > MAX_TRACE_BODY:
+            raise ProtocolError(f"trace of {declared} bytes exceeds the {MAX_TRACE_BODY}-byte limit", 413)
+        raw = await request.body()
+        name = request.query_params.get("name", "uploaded trace")[:200]
+        return trace_view(load_trace_text(raw), name)
+
+    # --- teleoperation ------------------------------------------------------------------------------
+    @app.websocket("/ws/teleop")
+    async def teleop_ws(ws: WebSocket) -> None:
+        await ws.accept()
+        loop = asyncio.get_running_loop()
+        session: TeleopSession | None = None
+        ticker: asyncio.Task[None] | None = None
+
+        async def send(msg: dict[str, Any]) -> None:
+            await ws.send_text(json.dumps(msg))
+
+        async def tick_loop() -> None:
+            period = 1.0 / cfg.teleop.control_hz
+            nxt = loop.time()
+            while True:
+                assert session is not None
+                session.step()
+                await send(session.frame())
+                nxt += period
+                delay = nxt - loop.time()
+                if delay < 0:  # fell behind (a refit, a slow client): skip ticks rather than burst
+                    nxt, delay = loop.time(), 0.0
+                await asyncio.sleep(delay)
+
+        try:
+            while True:
+                m = await ws.receive()
+                if m["type"] == "websocket.disconnect":
+                    break
+                raw = m.get("text") if m.get("text") is not None else m.get("bytes", b"")
+                try:
+                    msg = parse(raw, TELEOP_ADAPTER, MAX_WS_MESSAGE)
+                    if isinstance(msg, StartMsg):
+                        check_task(msg.task)
+                        if session is None:
+                            session = TeleopSession(store, seed=msg.seed or 0)
+                        session.set_lfii(msg.lfii)
+                        session.reset(msg.seed)
+                        if ticker is None:
+                            ticker = asyncio.create_task(tick_loop())
+                        await send({"type": "started", "task": msg.task})
+                    elif isinstance(msg, PingMsg):
+                        await send({"type": "pong", "t": msg.t, "server_time": time.time()})
+                    elif session is None:
+                        raise InvalidInputError("send a 'start' message first")
+                    elif isinstance(msg, KeysMsg):
+                        session.set_keys(msg.held, msg.seq)
+                    elif isinstance(msg, LfiiMsg):
+                        session.set_lfii(msg.on)
+                        session.reset()
+                    elif isinstance(msg, ResetMsg):
+                        session.reset(msg.seed)
+                    elif isinstance(msg, FinishMsg):
+                        info = session.finish()
+                        await send({"type": "episode", **info, "n_demos": len(store.demos)})
+                except (ProtocolError, InvalidInputError) as e:
+                    await send({"type": "error", "message": str(e)})
+        except WebSocketDisconnect:
+            pass
+        finally:
+            if ticker is not None:
+                ticker.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await ticker
+
+    return app
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def uvicorn_config(app: FastAPI, host: str, port: int) -> uvicorn.Config:
+    return uvicorn.Config(app, host=host, port=port, ws_max_size=WS_HARD_LIMIT, log_level="warning",
+                          ws_ping_interval=None)
+
+
+class ServerThread:
+    """uvicorn in a background thread (tests, benchmarks): ``with ServerThread(app) as url: ...``."""
+
+    def __init__(self, app: FastAPI, host: str = "127.0.0.1", port: int | None = None):
+        self.port = port or free_port()
+        self.server = uvicorn.Server(uvicorn_config(app, host, self.port))
+        self.thread = threading.Thread(target=self.server.run, name="skillweave-serve", daemon=True)
+        self.url = f"http://{host}:{self.port}"
+
+    def __enter__(self) -> str:
+        self.thread.start()
+        t0 = time.monotonic()
+        while not self.server.started:
+            if not self.thread.is_alive() or time.monotonic() - t0 > 20:
+                raise RuntimeError(f"the server did not start on {self.url}")
+            time.sleep(0.02)
+        return self.url
+
+    def __exit__(self, *_: Any) -> None:
+        self.server.should_exit = True
+        self.thread.join(10)
+
+
+def serve(config: AppConfig, host: str = "127.0.0.1", port: int = 8765) -> None:
+    """Blocking: run the app until interrupted."""
+    uvicorn.Server(uvicorn_config(create_app(config), host, port)).run()
