@@ -19,6 +19,11 @@ $(STAMP): pyproject.toml Makefile
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null) \
 	    || echo "!! could not apt-get GL libraries; rendering tests may fail"; \
 	fi
+	@if ! command -v chromium >/dev/null; then \
+	  echo ">> installing chromium for the app's browser tests (tests/app)"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) \
+	    || echo "!! could not apt-get chromium; the app's browser tests will be skipped"; \
+	fi
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q torch==2.13.0

@@ -1,4 +1,4 @@
-"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT``."""
+"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT | serve``."""
 
 from __future__ import annotations
 
@@ -87,8 +87,11 @@ def main(argv: list[str] | None = None) -> int:
         console.print(f"[green]{args.name}[/green] done in {time.perf_counter() - t0:.1f}s -> {out}")
         return 0
     if args.command == "serve":
-        from skillweave.app.serve import main as serve_main
-
+        try:
+            from skillweave.app.serve import main as serve_main
+        except ModuleNotFoundError as e:  # the web stack is an optional extra
+            console.print(f"[red]skillweave serve needs {e.name}: pip install 'skillweave[app]'[/red]")
+            return 2
         return serve_main(args, console)
     if args.command == "inspect":
         if getattr(args, "_missing", False):

@@ -13,6 +13,7 @@ import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from websockets.sync.client import connect as ws_connect
 
 from skillweave.app.labelling import LabelConfig
 from skillweave.app.protocol import MAX_HTTP_BODY, MAX_WS_MESSAGE
@@ -219,7 +220,23 @@ def test_cli_serve_answers_health_and_warns_off_localhost(tmp_path):
                 assert proc.poll() is None and time.monotonic() - t0 < 60, "server did not come up"
                 time.sleep(0.2)
         assert r.status_code == 200 and r.json() == {"status": "ok"}
-    finally:
-        proc.terminate()
+        # record one episode over a real websocket, then kill the server hard: the episode must survive
+        with ws_connect(f"ws://127.0.0.1:{port}/ws/teleop") as ws:
+            ws.send(json.dumps({"type": "start", "task": "navigation2d", "seed": 2}))
+            ws.send(json.dumps({"type": "keys", "seq": 1, "held": ["down"]}))
+            for _ in range(6):
+                ws.recv()
+            ws.send(json.dumps({"type": "finish"}))
+            while (m := json.loads(ws.recv()))["type"] != "episode":
+                pass
+            ws.send(json.dumps({"type": "keys", "seq": 2, "held": ["up"]}))  # a second, unfinished episode
+            ws.recv()
+        proc.kill()
         out = proc.communicate(timeout=20)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate(timeout=20)
     assert "warning" in out and "0.0.0.0" in out
+    eps = load_episodes(tmp_path / "d" / "navigation2d")
+    assert len(eps) == 1 and len(eps[0]) == m["steps"] and eps[0]["demo_action"][0][1] < 0

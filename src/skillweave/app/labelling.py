@@ -20,18 +20,18 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 from PIL import Image
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.specify.bezier import bezier_path
 from skillweave.specify.demonstrators import USER_TYPES, check_user_type
-from skillweave.specify.model import SpecificationConfig, SpecificationData, SpecificationModel
 from skillweave.specify.queries import QueryConfig, isolating_queries
-from skillweave.specify.tabletop import make_split
+
+if TYPE_CHECKING:  # the model pulls in torch (~2 s); it is imported in the fitting thread, not at server start
+    from skillweave.specify.model import SpecificationData
 
 LABELS_FILE = "labels.jsonl"
 
@@ -47,7 +47,7 @@ class LabelConfig:
 
     scenes_per_type: int = 2
     demos_per_scene: int = 6
-    initial_steps: int = 150
+    initial_steps: int = 300
     refit_steps: int = 40
     map_grid: int = 25
     random_per_scene: int = 6
@@ -91,6 +91,11 @@ class LabelSession:
 
     def _setup(self) -> None:
         try:
+            import torch
+
+            from skillweave.specify.model import SpecificationConfig, SpecificationModel
+            from skillweave.specify.tabletop import make_split
+
             torch.set_num_threads(1)  # the server's event loop shares the cores
             rng = np.random.default_rng(self.cfg.seed)
             split = make_split(rng, self.cfg.scenes_per_type, self.cfg.demos_per_scene, "train")

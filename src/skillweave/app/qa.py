@@ -22,7 +22,7 @@ from skillweave.data.recorder import load_episodes
 from skillweave.envs.navigation2d import NavigationTask
 from skillweave.experiments.lfii_navigation import MAPS
 from skillweave.interact.nodes import NodeConfig, NodeGraph, NodeSet
-from skillweave.interact.salience import sample_limited_exp, salience_by_query
+from skillweave.interact.salience import salience_by_query, sample_limited_exp
 
 from .teleop import demonstration_from_episode
 

@@ -278,5 +278,7 @@ class ServerThread:
 
 
 def serve(config: AppConfig, host: str = "127.0.0.1", port: int = 8765) -> None:
-    """Blocking: run the app until interrupted."""
-    uvicorn.Server(uvicorn_config(create_app(config), host, port)).run()
+    """Blocking: run the app until interrupted (the labelling model starts fitting right away)."""
+    app = create_app(config)
+    app.state.labels.start()
+    uvicorn.Server(uvicorn_config(app, host, port)).run()

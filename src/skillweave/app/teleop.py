@@ -78,7 +78,7 @@ class TeleopConfig:
     control_hz: float = 20.0
     step: float = 0.1
     lfii: LfiiConfig = field(default_factory=lambda: replace(LfiiNavConfig().lfii, n_demos=10**6))
-    render_width: int = 384
+    render_width: int = 512
 
 
 def demonstration_from_episode(ep: Any) -> Demonstration:
@@ -177,6 +177,7 @@ class TeleopSession:
         self.last_command: np.ndarray | None = None
         self.last_push: np.ndarray | None = None
         self.last_alignment = float("nan")
+        self.trigger_alignment: float | None = None  # Δπ that started this episode's latest push
 
     # --- messages ---------------------------------------------------------------------------------
     def set_keys(self, held: list[str], seq: int) -> None:
@@ -223,6 +224,7 @@ class TeleopSession:
         consult = self.controller.strategy is Strategy.CONDITIONAL_LFII
         pi_action = self.store.policy.act(MAPS.policy_input(self.obs[None])[0]) if consult else np.zeros(2)
         alignment = self.controller.alignment() if consult else float("nan")
+        started = self.controller.n_interventions
         action, pushed = self.controller.step(pi_action, demo_action)
         self.obs, _, terminated, truncated, info = self.env.step(action)
         self.observations.append(self.obs)
@@ -233,6 +235,8 @@ class TeleopSession:
         self.last_command = demo_action
         self.last_push = (action - demo_action) if pushed else None
         self.last_alignment = self.controller.alignment() if consult else float("nan")
+        if self.controller.n_interventions > started:  # a push began: the window just judged is its trigger
+            self.trigger_alignment = self.last_alignment
         if terminated or truncated:
             self.done = True
             self.success = bool(info.get("success", terminated))
@@ -254,6 +258,7 @@ class TeleopSession:
             "pushing": self.last_push is not None,
             "push": None if self.last_push is None else [float(v) for v in self.last_push],
             "alignment": None if np.isnan(a) else float(a),
+            "trigger_alignment": self.trigger_alignment,
             "threshold": float(self.cfg.lfii.intervention.threshold),
             "strategy": self.controller.strategy.value,
             "lfii_on": self.lfii_on,

@@ -102,6 +102,7 @@ function onFrame(m) {
   $("strategy").textContent = m.strategy + (m.lfii_on && !m.lfii_ready ? ` (LfII after ${m.n_initial} demos)` : "");
   $("alignment").textContent = m.alignment === null ? "–" : m.alignment.toFixed(3);
   $("threshold").textContent = m.threshold.toFixed(3);
+  $("trigger").textContent = m.trigger_alignment === null ? "–" : m.trigger_alignment.toFixed(4);
   $("push-flag").hidden = !m.pushing;
   $("interventions").textContent = m.interventions;
 }
@@ -238,12 +239,19 @@ function labelDraw(d) {
   img.onload = () => {
     g.imageSmoothingEnabled = false;
     g.drawImage(img, 0, 0, c.width, c.height);
-    const n = d.map.length, cell = c.width / n;
+    // the validity map: one pixel per grid cell, scaled up smoothly and laid over the scene
+    const n = d.map.length, off = document.createElement("canvas");
+    off.width = off.height = n;
+    const og = off.getContext("2d"), px = og.createImageData(n, n);
     for (let i = 0; i < n; i++) for (let j = 0; j < n; j++) {
-      const p = d.map[i][j];
-      g.fillStyle = `rgba(${Math.round(230 * (1 - p))},${Math.round(190 * p)},40,0.42)`;
-      g.fillRect(j * cell, i * cell, cell, cell);
+      const p = d.map[i][j], k = 4 * (i * n + j);
+      px.data[k] = Math.round(230 * (1 - p)); px.data[k + 1] = Math.round(190 * p); px.data[k + 2] = 40; px.data[k + 3] = 255;
     }
+    og.putImageData(px, 0, 0);
+    g.imageSmoothingEnabled = true;
+    g.globalAlpha = 0.33;
+    g.drawImage(off, 0, 0, c.width, c.height);
+    g.globalAlpha = 1;
     if (d.query) {
       g.strokeStyle = "#000"; g.lineWidth = 3; g.beginPath();
       d.query.path.forEach(([x, y], k) => (k ? g.lineTo(x * c.width, (1 - y) * c.height) : g.moveTo(x * c.width, (1 - y) * c.height)));

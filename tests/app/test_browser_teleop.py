@@ -1,0 +1,116 @@
+"""Teleoperation in real headless Chromium: keys move the robot, LfII pushes live, latency and frame rate."""
+
+from __future__ import annotations
+
+import json
+import statistics
+
+import pytest
+
+from skillweave.app.server import AppConfig, ServerThread, create_app
+from skillweave.data.recorder import load_episodes
+
+from .conftest import SCREENSHOTS, shot
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("teleop")
+    app = create_app(AppConfig(data_dir=root / "data", traces_dir=root))
+    with ServerThread(app) as url:
+        yield url, root / "data" / "navigation2d"
+
+
+@pytest.fixture(scope="module")
+def page(browser, server):
+    ctx = browser.new_context(viewport={"width": 1000, "height": 760})
+    p = ctx.new_page()
+    p.goto(server[0] + "/")
+    p.wait_for_function("window.sw && window.sw.connected && window.sw.frames > 2")
+    yield p
+    ctx.close()
+
+
+def state(page) -> dict:
+    return page.evaluate("window.sw.lastFrame")
+
+
+def hold(page, key: str, ms: int) -> None:
+    page.keyboard.down(key)
+    page.wait_for_timeout(ms)
+    page.keyboard.up(key)
+
+
+def test_arrow_keys_and_wasd_move_the_robot(page):
+    s0 = state(page)["state"]
+    hold(page, "ArrowRight", 400)
+    page.wait_for_timeout(120)
+    s1 = state(page)["state"]
+    assert s1["x"] > s0["x"] + 0.3 and s1["y"] == pytest.approx(s0["y"])
+    hold(page, "w", 300)
+    page.wait_for_timeout(120)
+    s2 = state(page)["state"]
+    assert s2["y"] > s1["y"] + 0.2 and s2["x"] == pytest.approx(s1["x"])
+    assert page.locator("#state").inner_text().startswith(f"x {s2['x']:.2f}")
+    page.keyboard.press("Backspace")  # discard this episode: the demonstrations below start clean
+
+
+def test_latency_and_frame_rate(page):
+    """Key press → the frame that reflects it on screen (the page's own clock), 20 presses."""
+    page.wait_for_timeout(300)
+    before = page.evaluate("window.sw.latencies.length")
+    for i in range(20):
+        page.keyboard.down("ArrowDown" if i % 2 else "ArrowUp")
+        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
+        page.keyboard.up("ArrowDown" if i % 2 else "ArrowUp")
+        page.wait_for_timeout(40)
+    lat = page.evaluate(f"window.sw.latencies.slice({before})")
+    fps = page.evaluate("window.sw.fps")
+    result = {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
+              "latency_ms_max": max(lat), "frame_rate_hz": fps, "control_hz": 20,
+              "render_px": page.evaluate("[0, 0].map((_, i) => document.getElementById('frame')"
+                                         "[i ? 'naturalHeight' : 'naturalWidth'])"),
+              "browser": "Debian chromium, headless", "note": "key down -> first frame with ack >= key seq painted"}
+    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+    (SCREENSHOTS / "latency.json").write_text(json.dumps(result, indent=1))
+    assert len(lat) == 20
+    assert statistics.median(lat) <= 100 and sorted(lat)[-2] <= 100, result  # target ≤ 100 ms (one outlier allowed)
+    assert fps >= 15, result  # 20 Hz control rate
+    assert page.locator("#fps").inner_text() != "–" and "mean" in page.locator("#latency").inner_text()
+    page.keyboard.press("Backspace")
+
+
+def test_three_demonstrations_with_live_interventions(page, server):
+    """Two initial demonstrations (no interventions), then LfII: holding right agrees with π → push shown."""
+    data = server[1]
+    for n in (1, 2):
+        hold(page, "ArrowRight", 1300)
+        page.keyboard.press("Enter")
+        page.wait_for_function(f"window.sw.lastEpisode && window.sw.lastEpisode.n_demos === {n}")
+    page.wait_for_function("window.sw.lastFrame.strategy === 'conditional_lfii'")
+    page.keyboard.down("ArrowRight")
+    page.wait_for_selector("#push-flag", state="visible", timeout=5000)
+    f = state(page)
+    assert f["pushing"] and f["alignment"] is not None
+    page.wait_for_timeout(150)
+    shot(page, "teleop.png")
+    page.keyboard.up("ArrowRight")
+    assert float(page.locator("#trigger").inner_text()) <= float(page.locator("#threshold").inner_text())
+    assert int(page.locator("#interventions").inner_text()) >= 1
+    page.keyboard.press("Enter")
+    page.wait_for_function("window.sw.lastEpisode.n_demos === 3")
+    ep = page.evaluate("window.sw.lastEpisode")
+    assert ep["stored"] and ep["pushed"] > 0
+    eps = load_episodes(data)  # what the browser recorded is on disk, crash-safe
+    assert len(eps) == 3 and [e.metadata["strategy"] for e in eps] == ["none", "none", "conditional_lfii"]
+    assert eps[2]["intervened"].sum() == ep["pushed"]
+
+
+def test_unknown_task_is_an_error_in_the_page(page):
+    page.evaluate("window.sw.sendStart('gear-juggling')")
+    page.wait_for_selector("#error", state="visible")
+    assert "unknown task" in page.locator("#error").inner_text()
+    n = page.evaluate("window.sw.frames")
+    page.wait_for_function(f"window.sw.frames > {n + 3}")  # frames keep coming: the server kept running
+    page.evaluate("window.sw.wsSendRaw('{broken')")
+    page.wait_for_function("document.getElementById('error').innerText.includes('malformed JSON')")
