@@ -67,22 +67,26 @@ def test_labels_change_the_models_validity_map(page):
     painted = "window.sw.labelPainted === window.sw.labelDraws"
     page.wait_for_function(f"window.sw.label && window.sw.label.ready && {painted}", timeout=60_000)
     page.select_option("#label-type", "careful")
-    page.wait_for_function("window.sw.label.user_type === 'careful' && window.sw.labelPainted === window.sw.labelDraws")
+    page.wait_for_function("window.sw.label.user_type === 'careful' && " + painted)
     before = page.evaluate("window.sw.label")
     px0 = canvas_pixels(page, "label-canvas")
     assert before["query"]["kind"].startswith("isolating")  # isolating queries come first
     page.click("#label-invalid")
-    page.wait_for_function("window.sw.label.n_labels === 1 && window.sw.labelPainted === window.sw.labelDraws")
+    page.wait_for_function("window.sw.label.n_labels === 1 && " + painted)
     after = page.evaluate("window.sw.label")
     assert after["n_examples"] == before["n_examples"] + 1
     diff = max(abs(a - b) for ra, rb in zip(after["map"], before["map"]) for a, b in zip(ra, rb))
     assert diff > 1e-3, "the refit did not move the validity map"
     assert canvas_pixels(page, "label-canvas") != px0  # and the page redrew it
     assert after["fit_seconds"] < 10  # a refit takes seconds at most
+    page.click("#label-canvas", position={"x": 80, "y": 60})  # draw a path bending through the top-left
+    page.wait_for_function("window.sw.label.query.kind === 'your path' && " + painted)
+    z = page.evaluate("window.sw.label.query.z")
+    assert z[0] == pytest.approx(0.2, abs=0.01) and z[1] == pytest.approx(0.85, abs=0.01)
     for n in range(2, 11):  # ten labels in all, as a person would give them
         page.keyboard.press("v" if n % 2 else "i")
         page.wait_for_function(f"window.sw.label.n_labels === {n}")
-    page.wait_for_function("window.sw.labelPainted === window.sw.labelDraws")
+    page.wait_for_function(painted)
     assert page.locator("#label-count").inner_text() == "10"
     shot(page, "label.png")
     page.evaluate("window.sw.labelSettings({user_type: 'reckless'})")

@@ -13,11 +13,12 @@ import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
 from skillweave.app.labelling import LabelConfig
 from skillweave.app.protocol import MAX_HTTP_BODY, MAX_WS_MESSAGE
-from skillweave.app.server import AppConfig, create_app, free_port
+from skillweave.app.server import WS_HARD_LIMIT, AppConfig, ServerThread, create_app, free_port
 from skillweave.app.teleop import TeleopSession, TeleopStore
 from skillweave.cli import main as cli_main
 from skillweave.data.recorder import load_episodes
@@ -185,6 +186,11 @@ def test_labels_refit_the_model_and_bad_input(client):
     assert new["n_labels"] == 1 and new["n_examples"] == st["n_examples"] + 1
     assert not np.allclose(new["map"], st["map"])  # the refit model's validity map moved
     assert new["query"]["id"] != st["query"]["id"]
+    assert client.post("/api/label/draw", json={"z": [0.5, 1.5]}).status_code == 422
+    assert client.post("/api/label/draw", json={"z": [0.5]}).status_code == 422
+    drawn = client.post("/api/label/draw", json={"z": [0.2, 0.8]}).json()["query"]
+    assert drawn["kind"] == "your path" and drawn["z"] == [0.2, 0.8]
+    assert drawn["path"][0] == [0.08, 0.08] and drawn["path"][-1] == [0.92, 0.92]  # start to goal
 
 
 def test_trace_endpoints_validate_names_and_content(client, tmp_path):
@@ -240,3 +246,16 @@ def test_cli_serve_answers_health_and_warns_off_localhost(tmp_path):
     assert "warning" in out and "0.0.0.0" in out
     eps = load_episodes(tmp_path / "d" / "navigation2d")
     assert len(eps) == 1 and len(eps[0]) == m["steps"] and eps[0]["demo_action"][0][1] < 0
+
+
+def test_real_server_closes_on_oversized_websocket_frames(tmp_path):
+    """Below the hard limit the handler answers with an error; above it uvicorn closes the socket (1009)."""
+    app = create_app(AppConfig(data_dir=tmp_path / "data", traces_dir=tmp_path))
+    with ServerThread(app) as url, ws_connect(url.replace("http", "ws") + "/ws/teleop") as ws:
+        ws.send("y" * (MAX_WS_MESSAGE + 10))
+        assert "exceeds" in json.loads(ws.recv())["message"]
+        ws.send("z" * (WS_HARD_LIMIT + 1))
+        with pytest.raises(ConnectionClosed) as e:
+            ws.recv(timeout=5)
+        assert e.value.rcvd is not None and e.value.rcvd.code == 1009
+        assert httpx.get(url + "/health").json() == {"status": "ok"}  # the server itself is fine

@@ -135,14 +135,22 @@ class LabelSession:
         q = self._queues.get(scene)
         if not q:
             iso = isolating_queries(self.scenes, self.rng, QueryConfig(), which=[scene])
-            items: list[tuple[np.ndarray, str]] = [(z, f"isolating: passes the {o}") for z, o in zip(iso.z, iso.item)]
-            items += [(z, "sampled") for z in self.rng.uniform(0.0, 1.0, size=(self.cfg.random_per_scene, 2))]
+            items: list[tuple[np.ndarray, str]] = [(z, f"isolating query: over the {o}, clear of the rest") for z, o in zip(iso.z, iso.item)]
+            items += [(z, "sampled path") for z in self.rng.uniform(0.0, 1.0, size=(self.cfg.random_per_scene, 2))]
             q = []
             for z, kind in items:
                 q.append({"id": self._next_id, "z": [float(z[0]), float(z[1])], "kind": kind})
                 self._next_id += 1
             self._queues[scene] = q
         return q
+
+    def draw(self, z: tuple[float, float]) -> None:
+        """Put the person's own path (control point ``z``) first in the current scene's queue."""
+        self._check_ready()
+        with self.lock:
+            q = self._queue(self.scene)
+            q.insert(0, {"id": self._next_id, "z": [float(z[0]), float(z[1])], "kind": "your path"})
+            self._next_id += 1
 
     def configure(self, user_type: str | None, scene: int | None) -> None:
         self._check_ready()

@@ -81,6 +81,18 @@ class LabelAnswer(Strict):
     valid: bool
 
 
+class LabelDraw(Strict):
+    """A path the person drew: its Bézier control point, clicked on the table (table units)."""
+
+    z: tuple[float, float]
+
+    @model_validator(mode="after")
+    def _on_table(self) -> LabelDraw:
+        if not all(0.0 <= v <= 1.0 for v in self.z):
+            raise ValueError(f"z must lie on the table, [0, 1]², got {list(self.z)}")
+        return self
+
+
 class LabelSettings(Strict):
     user_type: str | None = Field(default=None, min_length=1, max_length=64)
     scene: int | None = Field(default=None, ge=0, lt=100_000)

@@ -36,6 +36,7 @@ from .protocol import (
     FinishMsg,
     KeysMsg,
     LabelAnswer,
+    LabelDraw,
     LabelSettings,
     LfiiMsg,
     PingMsg,
@@ -148,6 +149,12 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         labels.configure(s.user_type, s.scene)
         return await run_in_threadpool(labels.state)
 
+    @app.post("/api/label/draw")
+    async def label_draw(request: Request) -> dict[str, Any]:
+        d: LabelDraw = await _body(request, LabelDraw)
+        labels.draw(d.z)
+        return await run_in_threadpool(labels.state)
+
     @app.post("/api/label/answer")
     async def label_answer(request: Request) -> dict[str, Any]:
         a: LabelAnswer = await _body(request, LabelAnswer)
@@ -191,7 +198,10 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
             nxt = loop.time()
             while True:
                 assert session is not None
-                session.step()
+                try:
+                    session.step()
+                except InvalidInputError as e:  # a bad state must not stop the stream: report, keep ticking
+                    await send({"type": "error", "message": str(e)})
                 await send(session.frame())
                 nxt += period
                 delay = nxt - loop.time()

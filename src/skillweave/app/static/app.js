@@ -225,6 +225,13 @@ $("label-next").addEventListener("click", () => sw.label && labelSettings({ scen
 $("label-valid").addEventListener("click", () => labelAnswer(true));
 $("label-invalid").addEventListener("click", () => labelAnswer(false));
 sw.labelSettings = labelSettings;
+// a click bends the path through that point: the person's own path to label
+$("label-canvas").addEventListener("click", async (e) => {
+  const c = $("label-canvas"), r = c.getBoundingClientRect();
+  const z = [(e.clientX - r.left) / r.width, 1 - (e.clientY - r.top) / r.height];
+  const d = await api("POST", "/api/label/draw", { z });
+  if (d) labelDraw(d);
+});
 
 function labelDraw(d) {
   sw.label = d;
@@ -262,7 +269,7 @@ function labelDraw(d) {
     sw.labelPainted = sw.labelDraws;
   };
   img.src = d.image;
-  $("label-kind").textContent = d.query ? `${d.query.kind} path (query ${d.query.id})` : "no more paths in this scene";
+  $("label-kind").textContent = d.query ? `${d.query.kind} (query ${d.query.id})` : "no more paths in this scene";
   $("label-p").textContent = d.query ? d.query.p_valid.toFixed(3) : "–";
   $("label-count").textContent = d.n_labels;
   $("label-examples").textContent = d.n_examples;
