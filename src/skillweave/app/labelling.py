@@ -135,8 +135,10 @@ class LabelSession:
         q = self._queues.get(scene)
         if not q:
             iso = isolating_queries(self.scenes, self.rng, QueryConfig(), which=[scene])
-            items: list[tuple[np.ndarray, str]] = [(z, f"isolating query: over the {o}, clear of the rest") for z, o in zip(iso.z, iso.item)]
-            items += [(z, "sampled path") for z in self.rng.uniform(0.0, 1.0, size=(self.cfg.random_per_scene, 2))]
+            items: list[tuple[np.ndarray, str]] = [
+                (z, f"isolating query: over the {o}, clear of the rest") for z, o in zip(iso.z, iso.item)]
+            sampled = self.rng.uniform(0.0, 1.0, size=(self.cfg.random_per_scene, 2))
+            items += [(z, "sampled path") for z in sampled]
             q = []
             for z, kind in items:
                 q.append({"id": self._next_id, "z": [float(z[0]), float(z[1])], "kind": kind})
