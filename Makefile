@@ -44,6 +44,7 @@ lint: install
 bench: install
 	$(BIN)/python benchmarks/bench_composer.py --json outputs/bench/composer.json
 	$(BIN)/python benchmarks/bench_lfii.py --json outputs/bench/lfii.json
+	$(BIN)/python benchmarks/bench_app_latency.py --json outputs/bench/app_latency.json || echo "!! app latency benchmark needs chromium"
 
 clean:
 	rm -rf $(VENV) outputs .pytest_cache
