@@ -18,7 +18,7 @@ def server(tmp_path_factory):
     record_expert_demos(root / "data" / "navigation2d", 3)  # a recorded set, through the app's own store
     write_random_walk_trace(root / "traces" / "random-walk" / "rw-trace.json")
     cfg = AppConfig(data_dir=root / "data", traces_dir=root / "traces",
-                    label=LabelConfig(scenes_per_type=2, demos_per_scene=6, initial_steps=120, refit_steps=30))
+                    label=LabelConfig(scenes_per_type=2, demos_per_scene=6, initial_steps=120, refit_steps=20))
     app = create_app(cfg)
     app.state.labels.start()  # fit while the Q&A test runs
     with ServerThread(app) as url:

@@ -114,3 +114,42 @@ def test_unknown_task_is_an_error_in_the_page(page):
     page.wait_for_function(f"window.sw.frames > {n + 3}")  # frames keep coming: the server kept running
     page.evaluate("window.sw.wsSendRaw('{broken')")
     page.wait_for_function("document.getElementById('error').innerText.includes('malformed JSON')")
+
+
+def test_gear_assembly_teleop_moves_the_gripper_and_records(page, server):
+    """The MuJoCo gear task: arrows move the grip site (IK), Space closes the gripper, latency ≤ 100 ms."""
+    page.select_option("#task", "gear_assembly")
+    page.wait_for_function("window.sw.task === 'gear_assembly' && window.sw.lastFrame.task === 'gear_assembly'",
+                           timeout=60_000)
+    g0 = state(page)["state"]
+    hold(page, "ArrowRight", 500)  # image right = world +y
+    page.wait_for_timeout(150)
+    g1 = state(page)["state"]
+    assert g1["y"] > g0["y"] + 0.02 and abs(g1["x"] - g0["x"]) < 0.01
+    hold(page, "e", 300)  # lower
+    page.wait_for_timeout(150)
+    g2 = state(page)["state"]
+    assert g2["z"] < g1["z"] - 0.01
+    page.keyboard.press(" ")
+    page.wait_for_function("window.sw.lastFrame.state.gripper === 'closed'")
+    before = page.evaluate("window.sw.latencies.length")
+    for i in range(10):
+        key = "ArrowUp" if i % 2 else "ArrowDown"
+        page.keyboard.down(key)
+        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
+        page.keyboard.up(key)
+        page.wait_for_timeout(40)
+    lat = page.evaluate(f"window.sw.latencies.slice({before})")
+    fps = page.evaluate("window.sw.fps")
+    (SCREENSHOTS / "latency_gear.json").write_text(json.dumps(
+        {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
+         "latency_ms_max": max(lat), "frame_rate_hz": fps, "render_px": [96, 96], "task": "gear_assembly"}, indent=1))
+    assert statistics.median(lat) <= 100 and sorted(lat)[-2] <= 100, lat
+    shot(page, "teleop_gear.png")
+    page.keyboard.press("Enter")
+    page.wait_for_function("window.sw.lastEpisode.task === 'gear_assembly'")
+    ep = page.evaluate("window.sw.lastEpisode")
+    assert ep["stored"] and ep["n_demos"] == 1
+    eps = load_episodes(server[1].parent / "gear_assembly")
+    assert len(eps) == 1 and eps[0]["observation.images.head"].shape[1:] == (96, 96, 3)
+    assert len(eps[0]) == ep["steps"] and eps[0]["cartesian_command"][:, 3].max() == 1.0  # the gripper closed

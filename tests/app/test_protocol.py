@@ -52,7 +52,7 @@ def test_health_index_and_static_assets(client):
     js = client.get("/static/app.js").text
     for text in (page.text, js, client.get("/static/style.css").text):
         assert "http://" not in text and "https://" not in text  # no CDN: everything ships with the package
-    assert client.get("/api/config").json()["tasks"] == ["navigation2d"]
+    assert client.get("/api/config").json()["tasks"] == ["navigation2d", "gear_assembly"]
 
 
 def test_teleop_keys_move_the_robot_and_frames_echo_the_key(client):
@@ -90,6 +90,7 @@ def test_teleop_keys_move_the_robot_and_frames_echo_the_key(client):
         (json.dumps({"type": "ping", "t": "NaN"}), "invalid message"),
         ('{"type": "ping", "t": NaN}', "malformed JSON"),
         (json.dumps({"type": "finish"}), "start"),  # before any start
+        (json.dumps({"type": "gripper", "closed": "yes"}), "closed"),
     ],
 )
 def test_teleop_rejects_bad_messages_and_keeps_serving(client, raw, needle):
@@ -100,6 +101,13 @@ def test_teleop_rejects_bad_messages_and_keeps_serving(client, raw, needle):
         ws.send_text(json.dumps({"type": "ping", "t": 1.5}))  # the same connection still works
         assert until(ws, "pong")["t"] == 1.5
     assert client.get("/health").status_code == 200
+
+
+def test_navigation_has_no_gripper(client):
+    with client.websocket_connect("/ws/teleop") as ws:
+        ws.send_text(json.dumps({"type": "start", "task": "navigation2d"}))
+        ws.send_text(json.dumps({"type": "gripper", "closed": True}))
+        assert "no gripper" in until(ws, "error")["message"]
 
 
 def test_finished_episodes_are_durable_and_reloaded(client, tmp_path):

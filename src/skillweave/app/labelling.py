@@ -146,7 +146,7 @@ class LabelSession:
             self._queues[scene] = q
         return q
 
-    def draw(self, z: tuple[float, float]) -> None:
+    def draw(self, z: list[float]) -> None:
         """Put the person's own path (control point ``z``) first in the current scene's queue."""
         self._check_ready()
         with self.lock:

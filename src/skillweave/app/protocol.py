@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError,
 MAX_WS_MESSAGE = 4096  # bytes: the largest legitimate teleop message is ~100 bytes
 MAX_HTTP_BODY = 64 * 1024  # bytes: answers and labels
 MAX_TRACE_BODY = 4 * 1024 * 1024  # bytes: an uploaded trace JSON (a 1000-activation run is ~1 MB)
-Direction = Literal["up", "down", "left", "right"]
+Direction = Literal["up", "down", "left", "right", "raise", "lower"]  # raise/lower: the gear task's z
 
 
 class ProtocolError(ValueError):
@@ -30,7 +30,9 @@ class ProtocolError(ValueError):
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """No unknown fields, no coercion ("yes" is not a bool, 1.5 is not an int)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
 
 
 # --- teleop websocket -------------------------------------------------------------------------------
@@ -44,7 +46,13 @@ class StartMsg(Strict):
 class KeysMsg(Strict):
     type: Literal["keys"]
     seq: int = Field(ge=0, lt=2**53)
-    held: list[Direction] = Field(max_length=4)
+    held: list[Direction] = Field(max_length=6)
+
+
+class GripperMsg(Strict):
+    type: Literal["gripper"]
+    closed: bool
+    seq: int | None = Field(default=None, ge=0, lt=2**53)
 
 
 class LfiiMsg(Strict):
@@ -66,7 +74,8 @@ class PingMsg(Strict):
     t: float = Field(allow_inf_nan=False)
 
 
-TeleopMessage = Annotated[StartMsg | KeysMsg | LfiiMsg | FinishMsg | ResetMsg | PingMsg, Field(discriminator="type")]
+TeleopMessage = Annotated[StartMsg | KeysMsg | GripperMsg | LfiiMsg | FinishMsg | ResetMsg | PingMsg,
+                          Field(discriminator="type")]
 TELEOP_ADAPTER: TypeAdapter[Any] = TypeAdapter(TeleopMessage)
 
 
@@ -84,7 +93,7 @@ class LabelAnswer(Strict):
 class LabelDraw(Strict):
     """A path the person drew: its Bézier control point, clicked on the table (table units)."""
 
-    z: tuple[float, float]
+    z: list[float] = Field(min_length=2, max_length=2)
 
     @model_validator(mode="after")
     def _on_table(self) -> LabelDraw:

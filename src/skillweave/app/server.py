@@ -10,9 +10,11 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import socket
 import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -27,6 +29,7 @@ from starlette.concurrency import run_in_threadpool
 from skillweave.core.validation import InvalidInputError
 
 from .composition import find_traces, load_trace_text, trace_view
+from .gear_teleop import GearTeleopSession
 from .labelling import LabelConfig, LabelSession
 from .protocol import (
     MAX_HTTP_BODY,
@@ -34,6 +37,7 @@ from .protocol import (
     MAX_WS_MESSAGE,
     TELEOP_ADAPTER,
     FinishMsg,
+    GripperMsg,
     KeysMsg,
     LabelAnswer,
     LabelDraw,
@@ -49,6 +53,7 @@ from .protocol import (
 from .qa import QASession
 from .teleop import TASKS, TeleopConfig, TeleopSession, TeleopStore, check_task
 
+log = logging.getLogger(__name__)
 STATIC = resources.files("skillweave.app") / "static"
 WS_HARD_LIMIT = 64 * 1024  # uvicorn closes the connection (1009) above this; below it the handler answers
 
@@ -183,31 +188,65 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         return trace_view(load_trace_text(raw), name)
 
     # --- teleoperation ------------------------------------------------------------------------------
+    def make_session(task: str, seed: int) -> TeleopSession | GearTeleopSession:
+        if task == "gear_assembly":
+            return GearTeleopSession(data_dir / "gear_assembly", seed=seed)
+        return TeleopSession(store, seed=seed)
+
     @app.websocket("/ws/teleop")
     async def teleop_ws(ws: WebSocket) -> None:
         await ws.accept()
         loop = asyncio.get_running_loop()
-        session: TeleopSession | None = None
+        # One thread owns the session: a MuJoCo renderer's GL context is bound to the thread that made it,
+        # and serialising every call there means ticks and messages never interleave inside a session.
+        worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
+        session: TeleopSession | GearTeleopSession | None = None
         ticker: asyncio.Task[None] | None = None
+
+        async def call(fn: Any, *args: Any) -> Any:
+            return await loop.run_in_executor(worker, fn, *args)
 
         async def send(msg: dict[str, Any]) -> None:
             await ws.send_text(json.dumps(msg))
+
+        def tick() -> tuple[dict[str, Any], str | None]:
+            assert session is not None
+            err = None
+            try:
+                session.step()
+            except InvalidInputError as e:  # a bad state must not stop the stream: report, keep ticking
+                err = str(e)
+            return session.frame(), err
 
         async def tick_loop() -> None:
             period = 1.0 / cfg.teleop.control_hz
             nxt = loop.time()
             while True:
-                assert session is not None
                 try:
-                    session.step()
-                except InvalidInputError as e:  # a bad state must not stop the stream: report, keep ticking
-                    await send({"type": "error", "message": str(e)})
-                await send(session.frame())
+                    frame, err = await call(tick)
+                    if err:
+                        await send({"type": "error", "message": err})
+                    await send(frame)
+                except (WebSocketDisconnect, RuntimeError):
+                    return  # the tab went away; the receive loop ends the session
+                except Exception as e:  # a bug, not bad input: say so in the page and in the log, stop the stream
+                    log.exception("teleop tick failed")
+                    with contextlib.suppress(Exception):
+                        await send({"type": "error", "message": f"the simulation stopped: {type(e).__name__}: {e}"})
+                    return
                 nxt += period
                 delay = nxt - loop.time()
                 if delay < 0:  # fell behind (a refit, a slow client): skip ticks rather than burst
                     nxt, delay = loop.time(), 0.0
                 await asyncio.sleep(delay)
+
+        async def stop_ticker() -> None:
+            nonlocal ticker
+            if ticker is not None:
+                ticker.cancel()
+                with contextlib.suppress(asyncio.CancelledError, Exception):
+                    await ticker
+                ticker = None
 
         try:
             while True:
@@ -219,10 +258,15 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
                     msg = parse(raw, TELEOP_ADAPTER, MAX_WS_MESSAGE)
                     if isinstance(msg, StartMsg):
                         check_task(msg.task)
-                        if session is None:
-                            session = TeleopSession(store, seed=msg.seed or 0)
-                        session.set_lfii(msg.lfii)
-                        session.reset(msg.seed)
+                        if session is None or session.name != msg.task:
+                            await stop_ticker()
+                            if session is not None:
+                                await call(session.close)
+                                session = None
+                            await send({"type": "loading", "task": msg.task})
+                            session = await call(make_session, msg.task, msg.seed or 0)
+                        await call(session.set_lfii, msg.lfii)
+                        await call(session.reset, msg.seed)
                         if ticker is None:
                             ticker = asyncio.create_task(tick_loop())
                         await send({"type": "started", "task": msg.task})
@@ -231,24 +275,27 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
                     elif session is None:
                         raise InvalidInputError("send a 'start' message first")
                     elif isinstance(msg, KeysMsg):
-                        session.set_keys(msg.held, msg.seq)
+                        await call(session.set_keys, msg.held, msg.seq)
+                    elif isinstance(msg, GripperMsg):
+                        await call(session.set_gripper, msg.closed, msg.seq)
                     elif isinstance(msg, LfiiMsg):
-                        session.set_lfii(msg.on)
-                        session.reset()
+                        await call(session.set_lfii, msg.on)
+                        await call(session.reset)
                     elif isinstance(msg, ResetMsg):
-                        session.reset(msg.seed)
+                        await call(session.reset, msg.seed)
                     elif isinstance(msg, FinishMsg):
-                        info = session.finish()
-                        await send({"type": "episode", **info, "n_demos": len(store.demos)})
+                        info = await call(session.finish)
+                        await send({"type": "episode", "task": session.name, **info, "n_demos": session.n_demos})
                 except (ProtocolError, InvalidInputError) as e:
                     await send({"type": "error", "message": str(e)})
         except WebSocketDisconnect:
             pass
         finally:
-            if ticker is not None:
-                ticker.cancel()
-                with contextlib.suppress(asyncio.CancelledError, Exception):
-                    await ticker
+            await stop_ticker()
+            if session is not None:
+                with contextlib.suppress(Exception):
+                    await call(session.close)
+            worker.shutdown(wait=False)
 
     return app
 

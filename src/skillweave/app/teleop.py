@@ -31,7 +31,7 @@ from skillweave.interact.policy import GPPolicy
 
 from .render import MapView, png_data_url, render_frame
 
-TASKS: tuple[str, ...] = ("navigation2d",)
+TASKS: tuple[str, ...] = ("navigation2d", "gear_assembly")
 DIRECTION_VECTORS = {"right": (1, 0), "left": (-1, 0), "up": (0, 1), "down": (0, -1)}
 NO_ALIGNMENT = -1.0  # stored for steps where Δπ was undefined (window filling / π not consulted)
 DEMO_ACTION = "demo_action"
@@ -53,7 +53,8 @@ class HeldKeys:
 
     def direction(self) -> int | None:
         """Index into EIGHT_DIRECTIONS of the held combination; None when nothing (or opposites) is held."""
-        v = np.sum([DIRECTION_VECTORS[k] for k in self.held], axis=0) if self.held else np.zeros(2)
+        planar = [DIRECTION_VECTORS[k] for k in self.held if k in DIRECTION_VECTORS]  # raise/lower: not in 2-D
+        v = np.sum(planar, axis=0) if planar else np.zeros(2)
         if not np.any(v):
             return None
         return round(float(np.arctan2(v[1], v[0])) / (np.pi / 4)) % 8
@@ -147,6 +148,8 @@ class TeleopStore:
 class TeleopSession:
     """One browser tab's teleoperation: keys in, one env step per control tick, frames out."""
 
+    name = "navigation2d"
+
     def __init__(self, store: TeleopStore, seed: int = 0):
         self.store = store
         self.cfg = store.config
@@ -183,6 +186,16 @@ class TeleopSession:
     def set_keys(self, held: list[str], seq: int) -> None:
         self.keys.held = frozenset(held)
         self.key_seq = seq
+
+    def set_gripper(self, closed: bool, seq: int | None = None) -> None:
+        raise InvalidInputError("the 2-D navigation task has no gripper")
+
+    def close(self) -> None:
+        """Nothing to release (the episode in progress is dropped, as on a closed tab)."""
+
+    @property
+    def n_demos(self) -> int:
+        return len(self.store.demos)
 
     def set_lfii(self, on: bool) -> None:
         """Takes effect at the next episode (a demonstration is recorded under one strategy)."""
@@ -250,6 +263,7 @@ class TeleopSession:
         a = self.last_alignment
         return {
             "type": "frame",
+            "task": self.name,
             "seq": self.frame_seq,
             "ack": self.key_seq,
             "image": png_data_url(img),

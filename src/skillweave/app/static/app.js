@@ -42,7 +42,9 @@ for (const b of document.querySelectorAll(".tab")) b.addEventListener("click", (
 
 // ---------------------------------------------------------------- teleoperation
 const KEYMAP = { ArrowUp: "up", ArrowDown: "down", ArrowLeft: "left", ArrowRight: "right",
-                 w: "up", s: "down", a: "left", d: "right", W: "up", S: "down", A: "left", D: "right" };
+                 w: "up", s: "down", a: "left", d: "right", W: "up", S: "down", A: "left", D: "right",
+                 q: "raise", e: "lower", Q: "raise", E: "lower", PageUp: "raise", PageDown: "lower" };
+let gripperClosed = false;
 const held = new Set();
 let ws = null, keySeq = 0;
 const pending = new Map(); // key message seq -> performance.now() of the press
@@ -61,7 +63,8 @@ function connect(task) {
     const m = JSON.parse(ev.data);
     if (m.type === "frame") onFrame(m);
     else if (m.type === "error") showError(m.message);
-    else if (m.type === "started") { sw.connected = true; clearError(); }
+    else if (m.type === "loading") { sw.loading = m.task; $("state").textContent = `loading ${m.task}…`; }
+    else if (m.type === "started") { sw.connected = true; sw.loading = null; sw.task = m.task; gripperClosed = false; clearError(); }
     else if (m.type === "episode") {
       sw.lastEpisode = m;
       $("episode-log").textContent = (m.stored
@@ -93,12 +96,19 @@ function onFrame(m) {
         `${(lat.reduce((a, b) => a + b, 0) / lat.length).toFixed(0)} mean, ${Math.max(...lat).toFixed(0)} max`;
     });
   };
+  img.width = m.task === "gear_assembly" ? 384 : 768;
+  // LfII runs on the 2-D task only (the gear task's node space is a VAE latent, not offered here)
+  for (const el of document.querySelectorAll(".lfii-only")) el.hidden = m.task === "gear_assembly";
   img.src = m.image;
-  $("state").textContent = `x ${m.state.x.toFixed(2)}, y ${m.state.y.toFixed(2)}, visited ${m.state.n_visited}` +
+  const where = m.task === "gear_assembly"
+    ? `grip x ${m.state.x.toFixed(3)}, y ${m.state.y.toFixed(3)}, z ${m.state.z.toFixed(3)} m, gripper ${m.state.gripper}` +
+      (m.state.gear_in_hand ? ", gear in hand" : "")
+    : `x ${m.state.x.toFixed(2)}, y ${m.state.y.toFixed(2)}, visited ${m.state.n_visited}`;
+  $("state").textContent = where +
     (m.done ? (m.success ? " — all targets reached: press Enter to store" : " — time is up: press Enter") : "");
   $("steps").textContent = m.steps;
   $("n-demos").textContent = m.n_demos;
-  $("n-initial").textContent = m.n_initial;
+  if (m.task !== "gear_assembly") $("n-initial").textContent = m.n_initial;
   $("strategy").textContent = m.strategy + (m.lfii_on && !m.lfii_ready ? ` (LfII after ${m.n_initial} demos)` : "");
   $("alignment").textContent = m.alignment === null ? "–" : m.alignment.toFixed(3);
   $("threshold").textContent = m.threshold.toFixed(3);
@@ -119,6 +129,13 @@ document.addEventListener("keydown", (e) => {
       held.add(k);
       const t0 = performance.now();
       pending.set(sendKeys(), t0);
+    } else if (e.key === " " || e.key === "g" || e.key === "G") {
+      e.preventDefault();
+      if (e.repeat) return;
+      gripperClosed = !gripperClosed;
+      keySeq += 1;
+      pending.set(keySeq, performance.now());
+      wsSend({ type: "gripper", closed: gripperClosed, seq: keySeq });
     } else if (e.key === "Enter") { e.preventDefault(); wsSend({ type: "finish" }); }
     else if (e.key === "Backspace") { e.preventDefault(); wsSend({ type: "reset" }); }
   } else if (current === "qa") {
