@@ -106,6 +106,18 @@ def test_three_demonstrations_with_live_interventions(page, server):
     assert eps[2]["intervened"].sum() == ep["pushed"]
 
 
+def test_qa_on_the_demonstrations_just_recorded(page):
+    """The Q&A page builds its nodes from what this browser recorded (3 demonstrations above)."""
+    page.click("button[data-page=qa]")
+    page.click("#qa-build")
+    page.wait_for_function("window.sw.qa && window.sw.qa.built")
+    qa = page.evaluate("window.sw.qa")
+    assert qa["n_demos"] == 3 and qa["n_candidates"] == qa["n_nodes"] > 0
+    page.keyboard.press("n")
+    page.wait_for_function(f"window.sw.qa.n_candidates === {qa['n_candidates'] - 1}")
+    page.click("button[data-page=teleop]")
+
+
 def test_unknown_task_is_an_error_in_the_page(page):
     page.evaluate("window.sw.sendStart('gear-juggling')")
     page.wait_for_selector("#error", state="visible")
