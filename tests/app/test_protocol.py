@@ -13,6 +13,7 @@ import httpx
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from starlette.websockets import WebSocketDisconnect
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
@@ -267,3 +268,18 @@ def test_real_server_closes_on_oversized_websocket_frames(tmp_path):
             ws.recv(timeout=5)
         assert e.value.rcvd is not None and e.value.rcvd.code == 1009
         assert httpx.get(url + "/health").json() == {"status": "ok"}  # the server itself is fine
+
+
+def test_other_sites_cannot_drive_the_robot_or_post(client):
+    """Cross-site websocket hijacking and cross-site POSTs are refused; the page's own origin is accepted."""
+    evil = {"origin": "http://evil.example"}
+    with pytest.raises(WebSocketDisconnect) as e, client.websocket_connect("/ws/teleop", headers=evil) as ws:
+        ws.receive_json()
+    assert e.value.code == 1008
+    r = client.post("/api/qa/answer", json={"node": 0, "salient": True}, headers=evil)
+    assert r.status_code == 403
+    own = {"origin": "http://testserver"}
+    with client.websocket_connect("/ws/teleop", headers=own) as ws:
+        ws.send_text(json.dumps({"type": "ping", "t": 2.0}))
+        assert until(ws, "pong")["t"] == 2.0
+    assert client.post("/api/qa/answer", json={"node": 0, "salient": True}, headers=own).status_code == 400  # no nodes

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 import uvicorn
 from fastapi import FastAPI, Request, WebSocket, WebSocketDisconnect
@@ -78,8 +79,8 @@ def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": message}, status_code=status)
 
 
-async def _body(request: Request, schema: Any, limit: int = MAX_HTTP_BODY) -> Any:
-    """Read at most ``limit`` bytes (a lying Content-Length cannot make us buffer more), then parse."""
+async def _read(request: Request, limit: int) -> bytes:
+    """At most ``limit`` bytes of the body (a missing or lying Content-Length cannot make us buffer more)."""
     declared = request.headers.get("content-length")
     if declared is not None and declared.isdigit() and int(declared) > limit:
         raise ProtocolError(f"body of {declared} bytes exceeds the {limit}-byte limit", 413)
@@ -89,7 +90,22 @@ async def _body(request: Request, schema: Any, limit: int = MAX_HTTP_BODY) -> An
         if size > limit:
             raise ProtocolError(f"body exceeds the {limit}-byte limit", 413)
         chunks.append(chunk)
-    return parse(b"".join(chunks), schema, limit)
+    return b"".join(chunks)
+
+
+async def _body(request: Request, schema: Any, limit: int = MAX_HTTP_BODY) -> Any:
+    return parse(await _read(request, limit), schema, limit)
+
+
+def same_origin(headers: Any) -> bool:
+    """A browser names the page's origin; only this server's own page may drive it.
+
+    Websockets are not covered by CORS and a cross-site form can POST, so without this check any web page
+    the person visits could steer the robot or write labels through their browser. Clients that send no
+    Origin (scripts, tests) are not browsers acting for another site and are let through.
+    """
+    origin = headers.get("origin")
+    return origin is None or urlsplit(origin).netloc == headers.get("host")
 
 
 def create_app(config: AppConfig | None = None) -> FastAPI:
@@ -110,6 +126,12 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
     @app.exception_handler(InvalidInputError)
     async def _invalid(_: Request, e: InvalidInputError) -> JSONResponse:
         return _error(400, str(e))
+
+    @app.middleware("http")
+    async def _origin_guard(request: Request, call_next: Any) -> Any:
+        if request.method not in ("GET", "HEAD") and not same_origin(request.headers):
+            return _error(403, "requests from another site's page are refused")
+        return await call_next(request)
 
     @app.get("/health")
     async def health() -> dict[str, str]:
@@ -180,10 +202,7 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
 
     @app.post("/api/trace")
     async def trace_post(request: Request) -> dict[str, Any]:
-        declared = request.headers.get("content-length")
-        if declared is not None and declared.isdigit() and int(declared) > MAX_TRACE_BODY:
-            raise ProtocolError(f"trace of {declared} bytes exceeds the {MAX_TRACE_BODY}-byte limit", 413)
-        raw = await request.body()
+        raw = await _read(request, MAX_TRACE_BODY)
         name = request.query_params.get("name", "uploaded trace")[:200]
         return trace_view(load_trace_text(raw), name)
 
@@ -195,6 +214,9 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
 
     @app.websocket("/ws/teleop")
     async def teleop_ws(ws: WebSocket) -> None:
+        if not same_origin(ws.headers):
+            await ws.close(code=1008, reason="cross-site websocket refused")
+            return
         await ws.accept()
         loop = asyncio.get_running_loop()
         # One thread owns the session: a MuJoCo renderer's GL context is bound to the thread that made it,
