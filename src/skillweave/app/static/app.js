@@ -52,6 +52,7 @@ const frameTimes = [];
 
 function wsSend(msg) { if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(msg)); }
 sw.wsSendRaw = (text) => ws.send(text);
+sw.reset = (seed) => wsSend({ type: "reset", seed });  // a chosen start (tests, reproducible screenshots)
 sw.sendStart = (task) => wsSend({ type: "start", task, lfii: $("lfii").checked });
 
 function connect(task) {
