@@ -17,7 +17,7 @@ from starlette.websockets import WebSocketDisconnect
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect as ws_connect
 
-from skillweave.app.labelling import LabelConfig
+from skillweave.app.labelling import LabelConfig, LabelSession
 from skillweave.app.protocol import MAX_HTTP_BODY, MAX_WS_MESSAGE
 from skillweave.app.server import WS_HARD_LIMIT, AppConfig, ServerThread, create_app, free_port
 from skillweave.app.teleop import TeleopSession, TeleopStore
@@ -200,6 +200,11 @@ def test_labels_refit_the_model_and_bad_input(client):
     drawn = client.post("/api/label/draw", json={"z": [0.2, 0.8]}).json()["query"]
     assert drawn["kind"] == "your path" and drawn["z"] == [0.2, 0.8]
     assert drawn["path"][0] == [0.08, 0.08] and drawn["path"][-1] == [0.92, 0.92]  # start to goal
+    # labels are on disk before the refit; a restarted server replays them onto the same scenes
+    again = LabelSession(client.app.state.labels.data_dir, client.app.state.labels.cfg)
+    again.start()
+    assert again.wait(60) and again.n_labels == 1
+    assert again.state()["n_examples"] == new["n_examples"]
 
 
 def test_trace_endpoints_validate_names_and_content(client, tmp_path):

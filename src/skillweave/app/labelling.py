@@ -157,11 +157,14 @@ class LabelSession:
     def configure(self, user_type: str | None, scene: int | None) -> None:
         self._check_ready()
         if user_type is not None:
-            self.user_type = check_user_type(user_type)
-        if scene is not None:
-            if not 0 <= scene < len(self.scenes):
-                raise InvalidInputError(f"scene must be in 0..{len(self.scenes) - 1}, got {scene}")
-            self.scene = scene
+            check_user_type(user_type)
+        if scene is not None and not 0 <= scene < len(self.scenes):
+            raise InvalidInputError(f"scene must be in 0..{len(self.scenes) - 1}, got {scene}")
+        with self.lock:  # not while a label is being added for the current type and scene
+            if user_type is not None:
+                self.user_type = user_type
+            if scene is not None:
+                self.scene = scene
 
     def _check_ready(self) -> None:
         if self.error:
@@ -172,24 +175,24 @@ class LabelSession:
     def label(self, query_id: int, valid: bool) -> None:
         """Record the person's label for a queued path, extend the data, refit (warm start)."""
         self._check_ready()
-        q = self._queue(self.scene)
-        match = [x for x in q if x["id"] == query_id]
-        if not match:
-            raise InvalidInputError(f"query {query_id} is not pending in scene {self.scene}")
-        item = match[0]
         with self.lock:
+            q = self._queue(self.scene)
+            match = [x for x in q if x["id"] == query_id]
+            if not match:
+                raise InvalidInputError(f"query {query_id} is not pending in scene {self.scene}")
+            item = match[0]
+            row = {"scene": self.scene, "z": item["z"], "valid": bool(valid), "user_type": self.user_type,
+                   "kind": item["kind"]}
+            with open(self.data_dir / LABELS_FILE, "a") as f:  # stored before the refit: a crash keeps it
+                f.write(json.dumps(row) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
             self.data = self.data.extend([self.scene], np.array([item["z"]]), [valid], [self.user_type])
+            q.remove(item)
+            self.n_labels += 1
             t0 = time.perf_counter()
             self.model.fit(self.data, steps=self.cfg.refit_steps)
             self.fit_seconds = time.perf_counter() - t0
-            q.remove(item)
-            self.n_labels += 1
-        row = {"scene": self.scene, "z": item["z"], "valid": bool(valid), "user_type": self.user_type,
-               "kind": item["kind"]}
-        with open(self.data_dir / LABELS_FILE, "a") as f:  # append + fsync: a crash keeps every earlier label
-            f.write(json.dumps(row) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
 
     # --- view ------------------------------------------------------------------------------------
     def validity_map(self) -> np.ndarray:

@@ -11,6 +11,7 @@ store reloads the dataset folder, so a killed server or closed tab loses no fini
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,8 @@ class TeleopStore:
         self.policy = GPPolicy(self.config.lfii.policy)
         self.demos: list[Demonstration] = []
         self.nodes: NodeSet | None = None
+        # tabs run on their own worker threads but share D, V and π: writes and π queries take turns
+        self.lock = threading.RLock()
         for ep in load_episodes(self.data_dir):
             if ep.metadata.get("task") == "navigation2d":
                 self._learn(demonstration_from_episode(ep))
@@ -130,9 +133,14 @@ class TeleopStore:
 
     def add(self, demo: Demonstration, metadata: dict[str, Any]) -> Path:
         """Durably store a finished demonstration, then learn from it."""
-        path = self._write(demo, metadata)
-        self._learn(demo)
-        return path
+        with self.lock:
+            path = self._write(demo, metadata)
+            self._learn(demo)
+            return path
+
+    def policy_action(self, policy_input: np.ndarray) -> np.ndarray:
+        with self.lock:
+            return self.policy.act(policy_input)
 
     def _write(self, demo: Demonstration, metadata: dict[str, Any]) -> Path:
         rec = self.recorder
@@ -235,7 +243,7 @@ class TeleopSession:
         else:
             demo_action = self.demonstrator.act(self.obs, self.rng)
         consult = self.controller.strategy is Strategy.CONDITIONAL_LFII
-        pi_action = self.store.policy.act(MAPS.policy_input(self.obs[None])[0]) if consult else np.zeros(2)
+        pi_action = self.store.policy_action(MAPS.policy_input(self.obs[None])[0]) if consult else np.zeros(2)
         alignment = self.controller.alignment() if consult else float("nan")
         started = self.controller.n_interventions
         action, pushed = self.controller.step(pi_action, demo_action)
