@@ -1,4 +1,4 @@
-"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT | data import|export|inspect``."""
+"""Command line: ``skillweave demo | list | reproduce NAME | inspect WHAT | data import|export|inspect | serve``."""
 
 from __future__ import annotations
 
@@ -92,6 +92,13 @@ def build_parser(with_inspectors: bool = True) -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, default=None, help="output folder (default: outputs/NAME)")
     _add_backend_args(rep)
 
+    srv = sub.add_parser("serve", help="local web app: teleoperate with LfII, node Q&A, label paths, watch traces")
+    srv.add_argument("--task", default="navigation2d", help="teleoperation task the page opens with")
+    srv.add_argument("--port", type=int, default=8765)
+    srv.add_argument("--host", default="127.0.0.1", help="bind address (default: localhost only)")
+    srv.add_argument("--data", type=Path, default=Path("outputs/app"), help="recordings, answers and labels")
+    srv.add_argument("--traces", type=Path, default=Path("outputs"), help="folder searched for *trace*.json")
+
     ins = sub.add_parser("inspect", help="diagnostics for saved traces and models")
     ins_sub = ins.add_subparsers(dest="what", required=True)
     for name, (module, help_) in INSPECTORS.items():
@@ -138,6 +145,13 @@ def main(argv: list[str] | None = None) -> int:
         module.run(config, out, _backend(args))
         console.print(f"[green]{args.name}[/green] done in {time.perf_counter() - t0:.1f}s -> {out}")
         return 0
+    if args.command == "serve":
+        try:
+            from skillweave.app.serve import main as serve_main
+        except ModuleNotFoundError as e:  # the web stack is an optional extra
+            console.print(f"[red]skillweave serve needs {e.name}: pip install 'skillweave[app]'[/red]")
+            return 2
+        return serve_main(args, console)
     if args.command == "inspect":
         if getattr(args, "_missing", False):
             console.print(f"[red]inspect {args.what} is not available in this build[/red]")

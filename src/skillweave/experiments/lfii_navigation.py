@@ -23,11 +23,12 @@ from skillweave.core.validation import InvalidInputError
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
 from skillweave.interact.demonstrators import Demonstrator, ExpertDemonstrator, KeyboardDemonstrator, SimulatedKeys
 from skillweave.interact.interventions import InterventionConfig, Strategy, attractor_step, limit_norm
-from skillweave.interact.lfii import LfiiConfig, StateMaps, run_lfii
-from skillweave.interact.nodes import NodeConfig, NodeGraph, NodeSet, best_iou
-from skillweave.interact.policy import GPPolicy, GPPolicyConfig
+from skillweave.interact.lfii import LfiiConfig, run_lfii
+from skillweave.interact.nodes import NodeGraph, NodeSet, best_iou
+from skillweave.interact.policy import GPPolicy
 from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
 from skillweave.sweep import SweepBackend, run_cells
+from skillweave.tasks.navigation2d import MAPS, lfii_config
 
 NAME = "lfii-navigation"
 STRATEGIES = tuple(s.value for s in Strategy)
@@ -65,17 +66,7 @@ class Config:
     seeds: int = 10
     seed_offset: int = 1000
     strategies: tuple[str, ...] = STRATEGIES
-    lfii: LfiiConfig = field(
-        default_factory=lambda: LfiiConfig(
-            n_initial=2,
-            n_demos=12,
-            max_steps=400,
-            intervention=InterventionConfig(window=10, threshold=0.02, magnitude=1.5, gain=0.25),
-            # Input (x, y, n_visited): RBF(lengthscale 1) on the location × δ on the visited count.
-            policy=GPPolicyConfig(lengthscale=1.0, context_dims=1),
-            nodes=NodeConfig(stride=3),
-        )
-    )
+    lfii: LfiiConfig = field(default_factory=lfii_config)
     eval_starts: int = 100
     eval_horizon: int = 60
     salience_seeds: int = 3
@@ -92,17 +83,6 @@ def make_config(quick: bool, seeds: int | None) -> Config:
     return replace(cfg, seeds=seeds) if seeds is not None else cfg
 
 
-def _policy_input(obs: np.ndarray) -> np.ndarray:
-    """(x, y, n_visited): location alone is ambiguous at a target (arriving vs leaving)."""
-    return obs[:, :3]
-
-
-def _node_state(obs: np.ndarray) -> np.ndarray:
-    """Nodes live in location space, where the regions of interest are."""
-    return obs[:, :2]
-
-
-MAPS = StateMaps(policy_input=_policy_input, node_state=_node_state)
 
 
 def evaluate_regions(
