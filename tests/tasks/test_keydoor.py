@@ -20,7 +20,6 @@ from skillweave.tasks.keydoor.env import (
     ROOM,
     STATE_DIM,
     STATE_KEY,
-    TO_KEY,
     move_towards,
 )
 from skillweave.tasks.keydoor.metrics import wilson_interval
@@ -60,7 +59,7 @@ def test_key_door_goal_dynamics():
     assert obs[STATE_KEY][HELD] == 0
     assert shortest_path(env.blocked(), env.agent, env.goal) is None  # the closed door separates the rooms
     obs = _walk(env, env.key)[0]
-    assert obs[STATE_KEY][TO_KEY] == 0
+    assert env.agent == env.key
     obs, *_ = env.step(PICK)
     assert obs[STATE_KEY][HELD] == 1
     np.testing.assert_allclose(obs[STATE_KEY][2:4], obs[STATE_KEY][0:2])  # the key moves with the agent

@@ -48,6 +48,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "ch. 4 Table 4 over data randomisations: link rates before / after isolating queries",
         ),
         ExperimentEntry(
+            "discrete-skills",
+            "skillweave.experiments.discrete_skills",
+            "issue 15: KeyDoor grid, 7 skills flipping discrete state; step vs outcome vs retrieval models",
+        ),
+        ExperimentEntry(
             "lfii-navigation",
             "skillweave.experiments.lfii_navigation",
             "ch. 5 Tables 8-9, Fig 35-36: learning from inverse intervention on 2-D navigation",

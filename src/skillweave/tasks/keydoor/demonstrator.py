@@ -23,7 +23,7 @@ def demonstrate(env: KeyDoorEnv, seed: int, rng: np.random.Generator, detour: fl
     """One full-task demonstration from ``env.reset(seed=seed)``.
 
     Returns:
-        an episode with ``"observation.state"`` (T, 14) float32 and ``"skill"`` (T,) int64 (the last
+        an episode with ``"observation.state"`` (T, 11) float32 and ``"skill"`` (T,) int64 (the last
         frame repeats the last skill); metadata ``seed``, ``skills`` (the sequence it ran; a navigation
         skill whose target is already reached is skipped), ``success``.
 

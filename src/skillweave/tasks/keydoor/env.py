@@ -5,7 +5,7 @@ room with the key somewhere in it; the goal lies in the right room. The door ope
 holds the key and stands next to it, and opening uses the key up. Every reset seed draws a new layout:
 the inner wall's column, the door's row, a few obstacle cells, and the agent, key and goal cells.
 
-Observation ``{"observation.state": (14,) float32}`` mixes continuous and discrete dimensions:
+Observation ``{"observation.state": (11,) float32}`` mixes continuous and discrete dimensions:
 
 ====  ==========  =====================================================================
 dims  name        meaning
@@ -14,17 +14,10 @@ dims  name        meaning
 2-3   key x, y    the key's cell (the agent's while held, the door's once used up)
 4-5   door x, y   the door's cell
 6-7   goal x, y   the goal's cell
-8     |key-agent| Manhattan distance agent to key, over (width - 1) + (height - 1), in [0, 1]
-9     |door-agt|  agent to door, likewise
-10    |goal-agt|  agent to goal, likewise
-11    key held    binary {0, 1}
-12    door open   binary {0, 1}
-13    room        categorical code: 0 left room, 1 doorway, 2 goal room
+8     key held    binary {0, 1}
+9     door open   binary {0, 1}
+10    room        categorical code: 0 left room, 1 doorway, 2 goal room
 ====  ==========  =====================================================================
-
-The distances (dims 8-10) are what lets a Goal Score Estimator trained on five layouts generalise to new
-ones: progress depends on how far the agent is from its next object, which absolute coordinates carry
-only through a difference (and an absolute value) the network would have to learn from five examples.
 
 Actions (``Discrete(7)``): 0 up, 1 down, 2 left, 3 right, 4 pick up, 5 drop, 6 open. A move into a wall
 or the closed door, or an action whose precondition fails, leaves the state unchanged. Reaching the goal
@@ -43,9 +36,8 @@ import numpy as np
 
 STATE_KEY = "observation.state"
 AGENT, KEY, DOOR, GOAL = slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8)
-TO_KEY, TO_DOOR, TO_GOAL = 8, 9, 10
-HELD, DOOR_OPEN_DIM, ROOM = 11, 12, 13
-STATE_DIM = 14
+HELD, DOOR_OPEN_DIM, ROOM = 8, 9, 10
+STATE_DIM = 11
 N_ROOMS = 3  # categorical codes of dim ROOM
 LEFT_ROOM, DOORWAY, GOAL_ROOM = 0, 1, 2
 UP, DOWN, LEFT, RIGHT, PICK, DROP, OPEN_DOOR = range(7)
@@ -228,9 +220,6 @@ class KeyDoorEnv(gym.Env):
         scale = np.array([self.config.width - 1, self.config.height - 1], np.float32)
         for sl, cell in ((AGENT, self.agent), (KEY, self.key), (DOOR, self.door), (GOAL, self.goal)):
             s[sl] = np.asarray(cell, np.float32) / scale
-        norm = self.config.width + self.config.height - 2
-        for dim, cell in ((TO_KEY, self.key), (TO_DOOR, self.door), (TO_GOAL, self.goal)):
-            s[dim] = (abs(cell[0] - self.agent[0]) + abs(cell[1] - self.agent[1])) / norm
         s[HELD] = float(self.held)
         s[DOOR_OPEN_DIM] = float(self.door_open)
         s[ROOM] = float(self.room_of(self.agent))
@@ -251,3 +240,21 @@ class KeyDoorEnv(gym.Env):
             img[self.key[1], self.key[0]] = (230, 190, 30)
         img[self.agent[1], self.agent[0]] = (40, 90, 220)
         return img
+
+
+class AgentPathRecorder(gym.Wrapper):
+    """Keeps the agent's cell after every reset and step in ``cells`` (for drawing an episode)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.cells: list[Cell] = []
+
+    def reset(self, **kwargs: Any):
+        out = self.env.reset(**kwargs)
+        self.cells = [self.env.unwrapped.agent]
+        return out
+
+    def step(self, action: Any):
+        out = self.env.step(action)
+        self.cells.append(self.env.unwrapped.agent)
+        return out

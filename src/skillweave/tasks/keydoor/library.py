@@ -41,7 +41,7 @@ TASK_SEQUENCE = ("go_to_key", "pick_key", "go_to_door", "open_door", "go_to_goal
 
 
 class KeyDoorSkill(Skill):
-    """Shared plumbing: S_ω is the full state vector (14,), A_ω the environment's ``Discrete(7)``.
+    """Shared plumbing: S_ω is the full state vector (11,), A_ω the environment's ``Discrete(7)``.
 
     Args:
         name: the skill's name.

@@ -1,4 +1,4 @@
-"""Episode metrics of composed KeyDoor runs read from composer traces."""
+"""Episode metrics of composed KeyDoor runs read from composer traces, and a drawing of one episode."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from typing import Any
 import numpy as np
 
 from skillweave.compose.trace import Trace
+from skillweave.tasks.keydoor.env import Cell, KeyDoorEnv
+from skillweave.tasks.keydoor.library import SKILL_NAMES
 
 DISTRACTORS = ("go_to_corner", "drop_key")  # skills that never advance the task
 
@@ -46,3 +48,28 @@ def summarise(traces: Sequence[Trace]) -> dict[str, Any]:
         "failed_seeds": [t.seed for t in traces if not t.success],
         "sequences": [{"sequence": s, "count": c} for s, c in seqs.most_common(3)],
     }
+
+
+def draw_episode(ax: Any, trace: Trace, cells: Sequence[Cell], title: str = "composed") -> None:
+    """Draw a composed episode on its layout: the agent's path (``cells``, one per step, from an
+    :class:`~skillweave.tasks.keydoor.env.AgentPathRecorder`) coloured by the skill that walked it."""
+    import matplotlib.pyplot as plt
+
+    env = KeyDoorEnv()
+    env.reset(seed=trace.seed)
+    ax.imshow(env.render(), origin="upper")
+    colours = plt.get_cmap("tab10")
+    ran = [d for d in trace.decisions if d.outcome is not None and d.chosen is not None]
+    k = 0
+    for i, d in enumerate(ran):
+        assert d.outcome is not None and d.chosen is not None
+        seg = np.array(cells[k : k + d.outcome.steps + 1], float)
+        k += d.outcome.steps
+        seg += 0.3 * (i / max(len(ran) - 1, 1) - 0.5)  # offset each activation: a path walked back stays visible
+        ax.plot(seg[:, 0], seg[:, 1], "-o", ms=3, color=colours(SKILL_NAMES.index(d.chosen)),
+                label=f"{i + 1}. {d.chosen} ({d.outcome.steps} steps)")
+    ax.text(*cells[0], "S", ha="center", va="center", color="white", fontsize=8, weight="bold")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.set_title(f"{title}, layout seed {trace.seed}: {'success' if trace.success else 'failure'}", fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
