@@ -13,8 +13,9 @@ from skillweave.sweep import SweepBackend
 def test_discrete_skills_small(tmp_path):
     assert get_experiment("discrete-skills").NAME == "discrete-skills"
     # layouts 200_000+ are neither design nor evaluation seeds of the reproduction
-    cfg = replace(make_config(quick=True, seeds=10), families=("outcome", "retrieval"), collect_episodes=80,
-                  eval_seed0=200_000, outcome=replace(make_config().outcome, epochs=150), seeds_per_cell=10)
+    base = make_config(quick=True, seeds=10)
+    cfg = replace(base, families=("outcome", "retrieval"), collect_episodes=80, eval_seed0=200_000,
+                  outcome=replace(base.outcome, epochs=150), gse=replace(base.gse, epochs=100), seeds_per_cell=10)
     r = run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "discrete-skills.json").read_text())
     for key in ("composed", "selection", "models", "n_train_demos", "seeds", "config", "durations", "machine"):
@@ -32,6 +33,6 @@ def test_discrete_skills_small(tmp_path):
     # outcome models learned the one-step skills' binary jumps and that no skill here fails
     ps = r["selection"]["per_skill"]
     assert ps["pick_key"]["end_error"] < 0.1 < ps["pick_key"]["copy_last_error"]
-    assert all(p["predicted_failure"] < 0.15 and p["observed_failure"] == 0 for p in ps.values())  # drop_key: 23 runs
+    assert all(p["predicted_failure"] < 0.15 and p["observed_failure"] == 0 for p in ps.values())  # drop_key: ~20 runs
     assert r["gse"]["spearman_heldout"] > 0.85
     assert (tmp_path / "discrete-skills.png").stat().st_size > 10_000

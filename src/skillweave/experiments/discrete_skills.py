@@ -89,7 +89,7 @@ def make_config(quick: bool = False, seeds: int | None = None) -> Config:
     """Full run: 50 held-out layouts; ``quick``: 20 and a smaller collection (same code path)."""
     cfg = Config()
     if quick:
-        cfg = replace(cfg, eval_seeds=20, collect_episodes=100, seeds_per_cell=20, quick=True)
+        cfg = replace(cfg, eval_seeds=20, collect_episodes=80, seeds_per_cell=20, quick=True)
     if seeds is not None:
         cfg = replace(cfg, eval_seeds=seeds)
     return cfg
