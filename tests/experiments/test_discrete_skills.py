@@ -30,6 +30,7 @@ def test_discrete_skills_small(tmp_path):
     assert lo <= r["composed"]["success_rate"] <= hi
     assert r["selection"]["decision_agreement"] >= 0.85
     assert r["models"]["retrieval"]["success_rate"] >= 0.8
+    assert r["models"]["outcome+L2"]["success_rate"] >= 0.9  # the two-skill lookahead composes too
     # outcome models learned the one-step skills' binary jumps and that no skill here fails
     ps = r["selection"]["per_skill"]
     assert ps["pick_key"]["end_error"] < 0.1 < ps["pick_key"]["copy_last_error"]

@@ -4,14 +4,15 @@
 ``discrete-skills.png`` (a composed episode on the grid beside the model-family table), and the models
 under ``models/``.
 
-Pipeline: 5 scripted demonstrations → Goal Score Estimator (labels t/(T−1)) on the progress columns of
-the state; rollout collection of the seven skills (the demonstrated sequence with ε-random choices) →
-per skill, one model of each family fitted on the *same* activations: a Gaussian step model, an MDN step
-model (both rolled ``horizon`` steps), a mixed-state outcome model and retrieval of recorded activations
-→ greedy Eq. 10 composition on held-out layouts, each decision compared with the choice under true
-futures (the environment cloned by ``copy.deepcopy``). Evaluation seeds are never used for a design
-choice; the design seeds (demonstrations, collection, and the layouts used while designing) are listed
-in the JSON beside them.
+Pipeline: 5 scripted demonstrations → Goal Score Estimator (labels t/(T−1)) on progress features of the
+state (distances to key, door and goal, and the discrete dims); rollout collection of the seven skills
+(the demonstrated sequence with ε-random choices) → per skill, one model of each family fitted on the
+*same* activations: a Gaussian step model, an MDN step model (both rolled ``horizon`` steps), a
+mixed-state outcome model and retrieval of recorded activations → greedy Eq. 10 composition on held-out
+layouts, each decision compared with the choice under true futures (the environment cloned by
+``copy.deepcopy``); beside it, the outcome models with a two-skill lookahead (``lookahead = 2``,
+initiation sets learned from the collection). Evaluation seeds are never used for a design choice; the
+design seeds (demonstrations, collection, and the layouts used while designing) are listed in the JSON.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from skillweave.core.results import write_results
 from skillweave.dynamics import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.activations import save_activation_log
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
+from skillweave.dynamics.initiation import InitiationData, InitiationModel
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.scoring import GoalScoreEstimator, GSEConfig
@@ -40,10 +42,11 @@ from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks.keydoor import SKILL_NAMES, STATE_KEY, KeyDoorEnv, demonstrations, make_library
 from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, make_scorer, progress_features
 from skillweave.tasks.keydoor.env import STATE_DIM, AgentPathRecorder
-from skillweave.tasks.keydoor.metrics import draw_episode, summarise, wilson_interval
+from skillweave.tasks.keydoor.metrics import draw_episode, draw_model_table, summarise, wilson_interval
 
 NAME = "discrete-skills"
 FAMILIES = ("step", "step_mdn", "outcome", "retrieval")
+MODEL_KINDS = {"step": MLPDynamics, "step_mdn": MLPDynamics, "outcome": MLPOutcomeModel, "retrieval": RetrievalModel}
 HEADLINE = "outcome"  # the family behind ``composed`` and ``selection``
 # layouts looked at while designing the task, the state and the estimator's columns (never evaluated on)
 DESIGN_CHECK_SEEDS = (*range(5000, 5100), *range(10_000, 10_050))
@@ -80,6 +83,7 @@ class Config:
                                                stall_cooldown=2)
     )
     families: tuple[str, ...] = FAMILIES
+    lookahead_families: tuple[str, ...] = ("outcome",)  # also evaluated with lookahead 2 (rows "<family>+L2")
     torch_threads: int = 1
     data_seed: int = 0
     quick: bool = False
@@ -124,11 +128,6 @@ def fit_family(family: str, acts: Any, cfg: Config) -> Any:
     raise ValueError(f"unknown model family {family!r}; known: {FAMILIES}")
 
 
-def load_family(family: str, folder: Path) -> Any:
-    cls = {"step": MLPDynamics, "step_mdn": MLPDynamics, "outcome": MLPOutcomeModel, "retrieval": RetrievalModel}
-    return cls[family].load(folder)
-
-
 def _features(demo: Episode) -> Episode:
     """A demonstration as the estimator's training episode: its progress features per frame."""
     return Episode({STATE_KEY: progress_features(demo[STATE_KEY])}, demo.metadata)
@@ -147,11 +146,10 @@ def train(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
     log["gse_s"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    env = KeyDoorEnv()
-    schedule = ExplorationSchedule(cfg.epsilon, cfg.collect_max_activations,
-                                   tuple(tuple(e.metadata["skills"]) for e in demos))
-    acts, _ = collect_activations(env, make_library(env), make_encoder(), seeds["collection"], schedule,
-                                  cfg.composer.max_steps_per_activation)
+    env, demo_seqs = KeyDoorEnv(), tuple(tuple(e.metadata["skills"]) for e in demos)
+    acts, init = collect_activations(env, make_library(env), make_encoder(), seeds["collection"],
+                                     ExplorationSchedule(cfg.epsilon, cfg.collect_max_activations, demo_seqs),
+                                     cfg.composer.max_steps_per_activation)
     save_activation_log(acts, models / "activations")
     log["collect_s"] = time.perf_counter() - t0
     missing = sorted(set(SKILL_NAMES) - set(acts))
@@ -163,6 +161,7 @@ def train(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
             fit_family(family, acts[name], cfg).save(models / family / name)
         log[f"fit_{family}_s"] = time.perf_counter() - t0
     return {
+        "initiation": init,
         "gse": gse_metrics(gse, [_features(e) for e in held]),
         "activations": {n: {"n": len(a), "mean_steps": float(a.durations.mean()),
                             "failure_rate": a.failure_rate()} for n, a in acts.items()},
@@ -170,19 +169,25 @@ def train(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
 
 
 # -- evaluation ------------------------------------------------------------------------------------------
-def composer_for(models: Path, family: str, env: KeyDoorEnv | AgentPathRecorder, cfg: Config) -> Composer:
-    """The Eq. 10 composer over the library with one family's saved models, acting in ``env``."""
+def composer_for(models: Path, family: str, env: KeyDoorEnv | AgentPathRecorder, cfg: Config,
+                 initiation: InitiationData | None = None) -> Composer:
+    """The composer over the library with one family's saved models, acting in ``env``: greedy Eq. 10, or
+    a two-skill lookahead with initiation sets learned from ``initiation`` when that is given."""
     gse = GoalScoreEstimator.load(models / "gse")
-    dyn = {n: load_family(family, models / family / n) for n in SKILL_NAMES}
+    dyn = {n: MODEL_KINDS[family].load(models / family / n) for n in SKILL_NAMES}
+    ahead = initiation is not None
     return Composer(make_library(env, dyn), make_scorer(gse), make_encoder(),
-                    cfg.composer)
+                    replace(cfg.composer, lookahead=2) if ahead else cfg.composer,
+                    InitiationModel(initiation) if ahead else None)
 
 
-def eval_cell(models: str, family: str, seeds: list[int], cfg: Config) -> dict[str, Any]:
-    """Composed episodes of one family on ``seeds`` and their selection diagnostic."""
+def eval_cell(models: str, family: str, seeds: list[int], cfg: Config,
+              initiation: InitiationData | None = None) -> dict[str, Any]:
+    """Composed episodes of one family on ``seeds`` and their selection diagnostic (true futures as deep
+    as the composer looks)."""
     torch.set_num_threads(cfg.torch_threads)
     env = AgentPathRecorder(KeyDoorEnv())
-    comp = composer_for(Path(models), family, env, cfg)
+    comp = composer_for(Path(models), family, env, cfg, initiation)
     traces, cells = [], []
     for s in seeds:
         traces.append(comp.run(env, seed=s))
@@ -223,12 +228,15 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     t0 = time.perf_counter()
     seeds = [cfg.eval_seed0 + i for i in range(cfg.eval_seeds)]
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
-    cells = [{"models": str(models), "family": f, "seeds": c, "cfg": cfg} for f in cfg.families for c in chunks]
+    rows = [(f, f, None) for f in cfg.families]
+    rows += [(f"{f}+L2", f, ev["initiation"]) for f in cfg.lookahead_families if f in cfg.families]
+    cells = [{"models": str(models), "family": f, "seeds": c, "cfg": cfg, "initiation": init}
+             for _, f, init in rows for c in chunks]
     res = run_cells(eval_cell, cells, backend, desc=NAME)
-    by_family: dict[str, list[dict[str, Any]]] = {f: [] for f in cfg.families}
-    for cell, r in zip(cells, res):
-        by_family[cell["family"]].append(r)
-    table = {f: _family_table(rows) for f, rows in by_family.items()}
+    by_family: dict[str, list[dict[str, Any]]] = {row: [] for row, _, _ in rows}
+    for i, r in enumerate(res):
+        by_family[rows[i // len(chunks)][0]].append(r)
+    table = {f: _family_table(r) for f, r in by_family.items()}
     durations["eval_s"] = time.perf_counter() - t0
     headline = HEADLINE if HEADLINE in table else cfg.families[0]
     head = table[headline]
@@ -270,19 +278,7 @@ def plot(trace: Any, cells: list[tuple[int, int]], table: dict[str, Any], path: 
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [1.1, 1]})
     draw_episode(a, trace, cells, f"composed ({headline} models)")
-    names = list(table)
-    x = np.arange(len(names))
-    sr = [table[n]["success_rate"] for n in names]
-    da = [table[n]["decision_agreement"] or 0.0 for n in names]
-    b.bar(x - 0.2, sr, 0.4, label="composed success")
-    b.bar(x + 0.2, da, 0.4, label="decision agreement")
-    for i in range(len(names)):
-        b.text(i - 0.2, sr[i] + 0.01, f"{sr[i]:.2f}", ha="center", fontsize=7)
-        b.text(i + 0.2, da[i] + 0.01, f"{da[i]:.2f}", ha="center", fontsize=7)
-    b.set_xticks(x, [f"{n}\n{table[n]['mean_activations'] or 0:.1f} activations" for n in names], fontsize=8)
-    b.set_ylim(0, 1.1)
-    b.legend(fontsize=8, loc="lower right")
-    b.set_title(f"same activations, {table[names[0]]['n_seeds']} held-out layouts", fontsize=9)
+    draw_model_table(b, table)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -73,3 +73,21 @@ def draw_episode(ax: Any, trace: Trace, cells: Sequence[Cell], title: str = "com
     ax.set_title(f"{title}, layout seed {trace.seed}: {'success' if trace.success else 'failure'}", fontsize=9)
     ax.set_xticks([])
     ax.set_yticks([])
+
+
+def draw_model_table(ax: Any, table: dict[str, dict[str, Any]]) -> None:
+    """Bars of composed success and decision agreement per model family (``table[name]`` holds
+    ``success_rate``, ``decision_agreement``, ``mean_activations`` and ``n_seeds``)."""
+    names = list(table)
+    x = np.arange(len(names))
+    sr = [table[n]["success_rate"] for n in names]
+    da = [table[n]["decision_agreement"] or 0.0 for n in names]
+    ax.bar(x - 0.2, sr, 0.4, label="composed success")
+    ax.bar(x + 0.2, da, 0.4, label="decision agreement")
+    for i in range(len(names)):
+        ax.text(i - 0.2, sr[i] + 0.01, f"{sr[i]:.2f}", ha="center", fontsize=7)
+        ax.text(i + 0.2, da[i] + 0.01, f"{da[i]:.2f}", ha="center", fontsize=7)
+    ax.set_xticks(x, [f"{n}\n{table[n]['mean_activations'] or 0:.1f} activations" for n in names], fontsize=8)
+    ax.set_ylim(0, 1.1)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.set_title(f"same activations, {table[names[0]]['n_seeds']} held-out layouts", fontsize=9)
