@@ -176,3 +176,26 @@ def test_wilson_interval():
     lo, hi = wilson_interval(49, 50)
     assert 0.89 < lo < 0.9 and hi > 0.99
     assert wilson_interval(0, 0) == (0.0, 1.0)
+
+
+def test_progress_features_are_distances_and_flags():
+    from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, progress_features
+
+    env = KeyDoorEnv()
+    obs, _ = env.reset(seed=4)
+    s = make_encoder().encode(obs)
+    assert STATE_SPEC.dim == len(s) and STATE_SPEC.continuous == tuple(range(8))
+    f = progress_features(s[None])[0]
+    norm = env.config.width + env.config.height - 2
+    manhattan = [abs(c[0] - env.agent[0]) + abs(c[1] - env.agent[1]) for c in (env.key, env.door, env.goal)]
+    np.testing.assert_allclose(f[:3], np.array(manhattan) / norm, atol=1e-6)
+    np.testing.assert_array_equal(f[3:], [0, 0, 0])
+    _walk(env, env.key)
+    obs, *_ = env.step(PICK)
+    held = progress_features(make_encoder().encode(obs)[None])[0]
+    noisy = make_encoder().encode(obs).copy()
+    noisy[2:4] += 0.3  # a model's noise on the held key's position does not move the features
+    np.testing.assert_allclose(progress_features(noisy[None])[0], held)
+    assert held[0] == 0 and held[3] == 1
+    with pytest.raises(ValueError, match="shape"):
+        progress_features(s)
