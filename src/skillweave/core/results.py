@@ -86,4 +86,5 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     den = 1 + z**2 / n
     centre = (p + z**2 / (2 * n)) / den
     half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
-    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+    # the interval holds the observed rate; at 0/n and n/n float rounding would put it a hair outside
+    return float(min(p, max(0.0, centre - half))), float(max(p, min(1.0, centre + half)))
