@@ -519,7 +519,9 @@ def run_activation(
 ) -> tuple[Any, float, bool, bool, dict[str, Any]]:
     """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
 
-    Steps until β_ω fires, the skill ends itself, the environment ends, or ``max_steps``; a skill that
+    Before every act ``skill.done(obs)`` may end the activation with ``SUCCESS`` and no further step (a skill
+    selected where its goal already holds takes 0 steps). Then it steps until β_ω fires (checked after each
+    act), the skill ends itself, the environment ends, or ``max_steps``; a skill that
     raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in its result. An episode
     that ends counts as the skill's ``SUCCESS`` only with a truthy ``info["success"]``. If ``env.step``
     raises, the skill is finished with ``FAILURE`` and the exception propagates. Returns the last
@@ -530,6 +532,14 @@ def run_activation(
     terminated = truncated = False
     info: dict[str, Any] = {}
     for _ in range(max_steps):
+        try:
+            # termination checked before acting: a skill may end without a step (no fault is logged)
+            if skill.done(obs):
+                skill.finish(SkillStatus.SUCCESS, "done before acting")
+                break
+        except Exception as e:
+            skill.finish(SkillStatus.FAILURE, f"done raised {type(e).__name__}: {e}")
+            break
         try:
             action = skill.step(obs)
         except Exception as e:  # a faulty skill is recorded; the composer carries on without it

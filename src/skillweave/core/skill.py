@@ -1,14 +1,17 @@
 """The skill contract: the thesis's controller c_ω = (π_ω, S_ω, A_ω, I_ω, β_ω, D_ω).
 
 The lifecycle follows dm_robotics AgentFlow options: a composer calls ``on_selected`` once when it picks
-the skill, then ``step`` each control tick while ``pterm`` (the termination probability β_ω) says go on,
-and finally reads ``result``. Each skill acts on *its own* observation and action spaces; ``observe``
-maps the shared world state S* (whatever the environment returns) into the skill's S_ω.
+the skill, then, each control tick, ``done`` (may the skill end *before* acting?) and ``step`` while
+``pterm`` (the termination probability β_ω, checked after acting) says go on, and finally reads
+``result``. Each skill acts on *its own* observation and action spaces; ``observe`` maps the shared world
+state S* (whatever the environment returns) into the skill's S_ω.
 """
 
 from __future__ import annotations
 
 import enum
+import inspect
+import warnings
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
@@ -89,9 +92,20 @@ class Skill(ABC):
     def termination(self, shared_state: Any) -> float:
         """β_ω: probability in [0, 1] that the skill terminates in this state."""
 
-    def to_env_action(self, action: Any) -> Any:
-        """Translate an action in A_ω to the environment's action; identity unless overridden."""
+    def to_env_action(self, action: Any, shared_state: Any = None) -> Any:
+        """Translate an action in A_ω to the environment's action, given the shared state S* it was chosen
+        in (e.g. a joint-space skill's delta added to the current joints); identity unless overridden.
+
+        Overrides with the older one-argument form ``to_env_action(self, action)`` still work: ``step``
+        inspects the signature once per class and calls them without the state (with a
+        ``DeprecationWarning``)."""
         return action
+
+    def done(self, shared_state: Any) -> bool:
+        """Whether the activation may end *before acting* in ``shared_state`` (e.g. already at its goal when
+        selected). Checked before every act; ``True`` ends the activation with ``SUCCESS`` and no step taken.
+        Default ``False``: the skill acts at least once and ``termination`` (checked after acting) ends it."""
+        return False
 
     # -- lifecycle ----------------------------------------------------------------------------------------
     def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
@@ -119,7 +133,9 @@ class Skill(ABC):
                 f"{self.action_space}"
             )
         self._steps += 1
-        return self.to_env_action(action)
+        if _takes_state(type(self)):
+            return self.to_env_action(action, shared_state)
+        return self.to_env_action(action)  # type: ignore[call-arg]  # a one-argument override
 
     def pterm(self, shared_state: Any) -> float:
         """Termination probability, validated to lie in [0, 1]."""
@@ -140,6 +156,22 @@ class Skill(ABC):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(name={self.name!r})"
+
+
+_TAKES_STATE: dict[type, bool] = {}
+
+
+def _takes_state(cls: type) -> bool:
+    """Whether ``cls.to_env_action`` accepts the shared state (decided once per class)."""
+    if cls not in _TAKES_STATE:
+        params = list(inspect.signature(cls.to_env_action).parameters.values())[1:]  # drop self
+        new = any(p.kind is p.VAR_POSITIONAL for p in params) or len(params) >= 2
+        if not new:
+            warnings.warn(f"{cls.__name__}.to_env_action(action) is deprecated: define "
+                          "to_env_action(self, action, shared_state) to receive the shared state",
+                          DeprecationWarning, stacklevel=3)
+        _TAKES_STATE[cls] = new
+    return _TAKES_STATE[cls]
 
 
 def _as_space_sample(x: Any, space: gym.Space) -> Any:

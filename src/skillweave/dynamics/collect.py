@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from skillweave.compose.composer import run_activation
+from skillweave.core.episode import STATE, Episode
 from skillweave.core.interfaces import StateEncoder
 from skillweave.core.skill import Skill
 from skillweave.core.validation import InvalidInputError
@@ -131,3 +132,45 @@ def collect_activations(
            for n in names if paths[n]}
     d = len(points[0]) if points else 0
     return log, InitiationData(np.array(points).reshape(-1, d), np.array(flags).reshape(-1, len(names)), names)
+
+
+def run_sequence(
+    env: Any,
+    skills: Sequence[Skill],
+    sequence: Sequence[str],
+    encoder: StateEncoder,
+    seed: int,
+    max_steps_per_activation: int = 200,
+) -> Episode:
+    """One demonstration by a scripted skill sequence: reset with ``seed``, run the named skills in order
+    (each through its lifecycle), and return the episode.
+
+    The episode has the frames :func:`collect_activations` records: ``observation.state`` (T + 1, d), the
+    planning state before every step and the final one, and ``skill.index`` (T + 1,), the running skill
+    (-1 at the final frame); its metadata holds the seed, the activations and ``success`` (the env's
+    ``info["success"]`` when it terminated). Feed a set of them to ``GoalScoreEstimator.fit``.
+    """
+    by_name = {s.name: s for s in skills}
+    unknown = [n for n in sequence if n not in by_name]
+    if unknown:
+        raise InvalidInputError(f"run_sequence: unknown skills {unknown}; the library has {sorted(by_name)}")
+    names = [s.name for s in skills]
+    rng = np.random.default_rng((int(seed), 0x5EED))
+    obs, _ = env.reset(seed=int(seed))
+    states: list[np.ndarray] = [np.asarray(encoder.encode(obs), np.float64).reshape(-1)]
+    index: list[int] = []
+    acts: list[dict[str, Any]] = []
+    success = False
+    for name in sequence:
+        path = [states[-1]]
+        obs, _, terminated, truncated, info = run_activation(by_name[name], _StateTap(env, encoder, path), obs, rng,
+                                                             max_steps_per_activation)
+        res = by_name[name].result()
+        acts.append({"skill": name, "steps": len(path) - 1, "status": res.status.value})
+        states += path[1:]
+        index += [names.index(name)] * (len(path) - 1)
+        if terminated or truncated:
+            success = bool(terminated and info.get("success", False))
+            break
+    return Episode({STATE: np.stack(states), "skill.index": np.array([*index, -1], np.int64)},
+                   {"seed": int(seed), "skills": names, "activations": acts, "success": success})

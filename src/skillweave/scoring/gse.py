@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from skillweave.core.episode import Episode, check_episodes
+from skillweave.core.episode import STATE, Episode, check_episodes
 from skillweave.core.interfaces import ScoreDistribution
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import MDNHead, make_encoder, mdn_nll
@@ -66,6 +66,17 @@ class GSEConfig:
         self.vector_hidden = tuple(self.vector_hidden)
         if not self.feature_keys:
             raise InvalidInputError("GSEConfig.feature_keys must name at least one feature")
+
+    @classmethod
+    def for_vectors(cls, key: str = STATE, **overrides: Any) -> GSEConfig:
+        """Settings for a planning-state *vector* feature (default key ``"observation.state"``, what
+        :class:`~skillweave.core.GymStateEncoder` frames are stored under) instead of the image default.
+
+        The vector defaults differ from the image ones only where a few demonstrations of a low-dimensional
+        state need it: ``input_noise=0.05`` (normalised units) smooths the estimator between the
+        demonstrations' states. Any field can be overridden, e.g. ``GSEConfig.for_vectors(epochs=100)``.
+        """
+        return cls(**{"feature_keys": (key,), "input_noise": 0.05, **overrides})
 
 
 class _GSENet(nn.Module):

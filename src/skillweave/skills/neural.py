@@ -352,7 +352,6 @@ class NeuralSkill(Skill):
         self.policy = policy
         self._to_env, self._can_start, self._termination = to_env, can_start, termination
         self.max_steps = max_steps
-        self._shared: Any = None
 
     def observe(self, shared_state: Any) -> Any:
         cfg = self.policy.config
@@ -363,10 +362,6 @@ class NeuralSkill(Skill):
             }
         return shared_state[cfg.image_key]
 
-    def step(self, shared_state: Any) -> Any:
-        self._shared = shared_state
-        return super().step(shared_state)
-
     def act(self, observation: Any) -> np.ndarray:
         cfg = self.policy.config
         if cfg.state_key:
@@ -375,8 +370,8 @@ class NeuralSkill(Skill):
             a = self.policy.act(observation, rng=self.rng)
         return np.clip(np.asarray(a, np.float64), self.low, self.high)
 
-    def to_env_action(self, action: np.ndarray) -> Any:
-        return self._to_env(action, self._shared) if self._to_env is not None else action
+    def to_env_action(self, action: np.ndarray, shared_state: Any = None) -> Any:
+        return self._to_env(action, shared_state) if self._to_env is not None else action
 
     def can_start(self, shared_state: Any) -> bool:
         return True if self._can_start is None else bool(self._can_start(shared_state))

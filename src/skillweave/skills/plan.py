@@ -47,7 +47,6 @@ class PlanPlayingSkill(Skill):
         self._to_env, self._can_start = to_env, can_start
         self.plan = np.zeros((0, observation_space.shape[0]))
         self._i = 0
-        self._shared: Any = None
 
     @abstractmethod
     def make_plan(self, start: np.ndarray, shared_state: Any) -> np.ndarray:
@@ -63,10 +62,6 @@ class PlanPlayingSkill(Skill):
         self.plan = self.make_plan(self.observe(shared_state), shared_state)
         self._i = 0
 
-    def step(self, shared_state: Any) -> Any:
-        self._shared = shared_state  # to_env may need the shared state, which to_env_action does not get
-        return super().step(shared_state)
-
     def next_waypoint(self) -> np.ndarray:
         """The next waypoint of the plan (the last one once played), advancing the plan."""
         wp = self.plan[min(self._i, len(self.plan) - 1)]
@@ -76,8 +71,8 @@ class PlanPlayingSkill(Skill):
     def act(self, observation: np.ndarray) -> np.ndarray:
         return self.next_waypoint()
 
-    def to_env_action(self, action: np.ndarray) -> Any:
-        return self._to_env(action, self._shared) if self._to_env is not None else action
+    def to_env_action(self, action: np.ndarray, shared_state: Any = None) -> Any:
+        return self._to_env(action, shared_state) if self._to_env is not None else action
 
     def can_start(self, shared_state: Any) -> bool:
         return True if self._can_start is None else bool(self._can_start(shared_state))
