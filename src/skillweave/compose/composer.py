@@ -514,45 +514,48 @@ class inference_threads:
             self._torch = None
 
 
-def run_activation(
-    skill: Skill, env: gym.Env, obs: Any, rng: np.random.Generator, max_steps: int
-) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-    """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
+class ActivationRun:
+    """One activation of ``skill`` (AgentFlow lifecycle), advanced one control tick at a time.
 
-    Before every act ``skill.done(obs)`` may end the activation with ``SUCCESS`` and no further step (a skill
-    selected where its goal already holds takes 0 steps). Then it steps until β_ω fires (checked after each
-    act), the skill ends itself, the environment ends, or ``max_steps``; a skill that
-    raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in its result. An episode
-    that ends counts as the skill's ``SUCCESS`` only with a truthy ``info["success"]``. If ``env.step``
-    raises, the skill is finished with ``FAILURE`` and the exception propagates. Returns the last
-    ``(obs, summed reward, terminated, truncated, info)``; read the outcome from ``skill.result()``.
+    :func:`run_activation` loops over it with ``env.step``; a :class:`~skillweave.compose.nested.ComposedSkill`
+    drives its inner skills' activations with it while the outer loop steps the env, so an activation has
+    one implementation. Per tick: :meth:`next_action` (step cap, ``done`` before acting, ``step``), the
+    environment step, then :meth:`after_step` (the skill ended itself, the episode ended, β_ω).
     """
-    skill.on_selected(obs, rng)
-    total = 0.0
-    terminated = truncated = False
-    info: dict[str, Any] = {}
-    for _ in range(max_steps):
+
+    def __init__(self, skill: Skill, obs: Any, rng: np.random.Generator, max_steps: int) -> None:
+        self.skill, self.rng, self.max_steps = skill, rng, max_steps
+        self.ticks = 0
+        self.ended = False
+        skill.on_selected(obs, rng)
+
+    def next_action(self, obs: Any) -> tuple[bool, Any]:
+        """``(True, action)`` to execute, or ``(False, None)`` when the activation ended before acting."""
+        if self.ticks >= self.max_steps:
+            self.skill.finish(SkillStatus.TIMEOUT, f"step cap {self.max_steps} reached")
+            return self._end()
         try:
             # termination checked before acting: a skill may end without a step (no fault is logged)
-            if skill.done(obs):
-                skill.finish(SkillStatus.SUCCESS, "done before acting")
-                break
+            if self.skill.done(obs):
+                if self.skill.result().status is SkillStatus.RUNNING:
+                    self.skill.finish(SkillStatus.SUCCESS, "done before acting")
+                return self._end()
         except Exception as e:
-            skill.finish(SkillStatus.FAILURE, f"done raised {type(e).__name__}: {e}")
-            break
+            self.skill.finish(SkillStatus.FAILURE, f"done raised {type(e).__name__}: {e}")
+            return self._end()
         try:
-            action = skill.step(obs)
+            action = self.skill.step(obs)
         except Exception as e:  # a faulty skill is recorded; the composer carries on without it
-            skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
-            return obs, total, terminated, truncated, info
-        try:
-            obs, r, terminated, truncated, info = env.step(action)
-        except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
-            skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
-            raise
-        total += float(r)
+            self.skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
+            return self._end()
+        self.ticks += 1
+        return True, action
+
+    def after_step(self, obs: Any, terminated: bool, truncated: bool, info: dict[str, Any]) -> bool:
+        """Account for one environment step; returns whether the activation ended."""
+        skill = self.skill
         if skill.result().status is not SkillStatus.RUNNING:
-            break
+            return self._end_here()
         if terminated or truncated:
             # Success only on a truthy info["success"]; an episode that ends without it is not a success.
             if "success" not in info:
@@ -561,15 +564,54 @@ def run_activation(
                 skill.finish(SkillStatus.SUCCESS, "environment episode ended")
             else:
                 skill.finish(SkillStatus.FAILURE, "environment episode ended (failure)")
-            break
+            return self._end_here()
         try:
             p = skill.pterm(obs)
         except Exception as e:
             skill.finish(SkillStatus.FAILURE, f"termination raised {type(e).__name__}: {e}")
-            break
-        if rng.random() < p:
+            return self._end_here()
+        if self.rng.random() < p:
             skill.finish(SkillStatus.SUCCESS)
+            return self._end_here()
+        return False
+
+    def _end(self) -> tuple[bool, Any]:
+        self.ended = True
+        return False, None
+
+    def _end_here(self) -> bool:
+        self.ended = True
+        return True
+
+
+def run_activation(
+    skill: Skill, env: gym.Env, obs: Any, rng: np.random.Generator, max_steps: int
+) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
+
+    Before every act ``skill.done(obs)`` may end the activation (``SUCCESS``, unless the skill finished
+    itself otherwise) with no further step: a skill selected where its goal already holds takes 0 steps.
+    Then it steps until β_ω fires (checked after each act), the skill ends itself, the environment ends, or
+    ``max_steps``; a skill that raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in
+    its result. An episode that ends counts as the skill's ``SUCCESS`` only with a truthy
+    ``info["success"]``. If ``env.step`` raises, the skill is finished with ``FAILURE`` and the exception
+    propagates. Returns the last ``(obs, summed reward, terminated, truncated, info)``; read the outcome
+    from ``skill.result()``.
+    """
+    run = ActivationRun(skill, obs, rng, max_steps)
+    total = 0.0
+    terminated = truncated = False
+    info: dict[str, Any] = {}
+    while True:
+        acting, action = run.next_action(obs)
+        if not acting:
             break
-    else:
-        skill.finish(SkillStatus.TIMEOUT, f"step cap {max_steps} reached")
+        try:
+            obs, r, terminated, truncated, info = env.step(action)
+        except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
+            skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
+            raise
+        total += float(r)
+        if run.after_step(obs, terminated, truncated, info):
+            break
     return obs, total, terminated, truncated, info
