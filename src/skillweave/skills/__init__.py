@@ -1,5 +1,24 @@
-"""Skill libraries: plan-playing, DMP, motion-planning, neural, random-walk, gear and LfII skills."""
+"""Skill libraries: plan-playing, DMP, motion-planning, neural, random-walk, gear and LfII skills, and the
+specification guard.
 
-from skillweave.skills.lfii import LfiiSkill
+The two chapter bridges are importable from here; they are loaded on first use so that importing one
+light skill module (``skillweave.skills.random_walk``) does not pull in torch through ``specify``.
+"""
 
-__all__ = ["LfiiSkill"]
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["LfiiSkill", "SpecificationGuard"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "LfiiSkill":
+        from skillweave.skills.lfii import LfiiSkill
+
+        return LfiiSkill
+    if name == "SpecificationGuard":
+        from skillweave.skills.guard import SpecificationGuard
+
+        return SpecificationGuard
+    raise AttributeError(f"module 'skillweave.skills' has no attribute {name!r}")
