@@ -1,5 +1,4 @@
 """A user's own task in a few lines: Gymnasium's Taxi from four hand-written skills (docs/user-task.md)."""
-import sys
 from collections import deque
 
 import gymnasium as gym
@@ -19,9 +18,9 @@ class Success(gym.Wrapper):  # Taxi terminates only on a correct drop-off; the c
         return obs, r, term, trunc, {**info, "success": term}
 
 
-def cells(taxi, s):  # taxi cell, the cell it heads for (passenger, or destination once carrying), carrying?
+def cells(taxi, s):  # the taxi's cell, where the passenger waits (None once picked up), the destination
     row, col, p, d = taxi.decode(s)
-    return (row, col), taxi.locs[d if p == 4 or p == d else p], p == 4
+    return (row, col), (taxi.locs[p] if p < 4 and p != d else None), taxi.locs[d]
 
 
 class TaxiSkill(Skill):
@@ -29,35 +28,40 @@ class TaxiSkill(Skill):
         super().__init__(name, gym.spaces.Discrete(500), gym.spaces.Discrete(6))
         self.taxi, self.move = taxi, name.startswith("to_")
 
+    def goal(self, s):  # the cell a move heads for
+        here, passenger, destination = cells(self.taxi, s)
+        return destination if self.name == "to_destination" else passenger or here
+
     def observe(self, s): return int(s)
-    def can_start(self, s): return cells(self.taxi, s)[2] == (self.name in NAMES[2:])
-    def done(self, s): return self.move and cells(self.taxi, s)[0] == cells(self.taxi, s)[1]  # before acting
+    def can_start(self, s): return True  # every skill may start anywhere: the composer has to choose
+    def done(self, s): return self.move and cells(self.taxi, s)[0] == self.goal(s)  # checked before acting
     def termination(self, s): return float(not self.move or self.done(s))
 
-    def act(self, s):  # pick up / drop off, or the first move of a shortest path (breadth-first search)
-        if not self.move:
-            return 4 if self.name == "pick_up" else 5
-        goal, seen, todo = cells(self.taxi, s)[1], {s}, deque((self.taxi.P[s][a][0][1], a) for a in range(4))
-        while todo:
+    def act(self, s):  # the first move of a shortest path (breadth-first search), or pick up / drop off
+        goal, seen, todo = self.goal(s), {s}, deque((self.taxi.P[s][a][0][1], a) for a in range(4))
+        while self.move and todo:
             u, first = todo.popleft()
             if cells(self.taxi, u)[0] == goal:
                 return first
             if u not in seen:
                 seen.add(u)
                 todo.extend((self.taxi.P[u][a][0][1], first) for a in range(4))
+        return 4 if self.name == "pick_up" else 5
 
 
-def planning_state(taxi):  # what the composer plans over: carrying?, delivered?, cells to the target
-    def features(s):
-        (row, col), (r, c), carrying = cells(taxi, s)
-        return int(carrying), int(taxi.decode(s)[2] == taxi.decode(s)[3]), [abs(row - r) + abs(col - c)]
-    space = gym.spaces.Tuple([gym.spaces.Discrete(2), gym.spaces.Discrete(2), gym.spaces.Box(0, 8, (1,))])
-    return GymStateEncoder(space, preprocess=features)
+SPACE = gym.spaces.Tuple([gym.spaces.Discrete(2), gym.spaces.Discrete(2), gym.spaces.Box(0, 8, (1,))])
+
+
+def features(taxi, s):  # the planning state, in SPACE: carrying?, delivered?, cells to the next target
+    (row, col), passenger, destination = cells(taxi, s)
+    (r, c), (p, d) = passenger or destination, taxi.decode(s)[2:]
+    return int(p == 4), int(p == d), [abs(row - r) + abs(col - c)]
 
 
 def main(n_demos=5, n_collect=60, n_eval=50, epochs=1500):
     env = Success(gym.make("Taxi-v4"))
-    skills, enc = [TaxiSkill(n, env.unwrapped) for n in NAMES], planning_state(env.unwrapped)
+    skills = [TaxiSkill(n, env.unwrapped) for n in NAMES]
+    enc = GymStateEncoder(SPACE, preprocess=lambda s: features(env.unwrapped, s))  # observation -> vector
     demos = [run_sequence(env, skills, NAMES, enc, seed) for seed in range(n_demos)]  # scripted demonstrations
     gse = GoalScoreEstimator(GSEConfig.for_vectors(epochs=epochs))
     gse.fit(demos)
@@ -73,4 +77,4 @@ def main(n_demos=5, n_collect=60, n_eval=50, epochs=1500):
 
 
 if __name__ == "__main__":
-    main(*map(int, sys.argv[1:]))
+    main()
