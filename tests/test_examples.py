@@ -30,3 +30,13 @@ def test_taxi_example_composes_user_skills_on_held_out_seeds(capsys):
     assert not any(f["status"] == "error" for t in traces for f in t.faults)
     chosen = {r.chosen for t in traces for r in t.decisions}
     assert chosen == set(taxi.NAMES)
+
+
+def test_top_level_exports_resolve_without_torch_until_used():
+    import subprocess
+    import sys
+
+    code = ("import sys, skillweave as s; from skillweave import Skill, Composer, GymStateEncoder, ComposedSkill; "
+            "assert 'torch' not in sys.modules; [getattr(s, n) for n in s.__all__]; print(len(s.__all__))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert int(out.stdout) >= 20

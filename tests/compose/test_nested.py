@@ -134,3 +134,26 @@ def test_composed_skill_without_applicable_inner_skill_fails():
     assert cs.result().status is SkillStatus.FAILURE and "no applicable inner skill" in cs.result().message
     with pytest.raises(Exception, match="Composer"):
         ComposedSkill(object(), "bad")  # type: ignore[arg-type]
+
+
+class KeywordOnly(GoTo):
+    def to_env_action(self, action, *, scale=1):  # one positional argument: the old form, keywords aside
+        return action * scale
+
+
+def test_keyword_only_extras_do_not_count_as_the_state_argument():
+    env = RandomWalkEnv(N)
+    skill = KeywordOnly("kw", 3)
+    obs, *_ = run_activation(skill, env, env.reset(seed=0)[0], np.random.default_rng(0), 50)
+    assert obs == 3 and skill.result().status is SkillStatus.SUCCESS
+
+
+def test_run_sequence_records_a_demonstration_episode():
+    from skillweave.dynamics import run_sequence
+
+    env = RandomWalkEnv(N)
+    skills = [GoTo("to4", 4), GoTo("to_goal", N + 1)]
+    ep = run_sequence(env, skills, ["to4", "to4", "to_goal"], IdentityEncoder(), seed=0)
+    assert ep["observation.state"][:, 0].tolist() == list(range(1, N + 2))
+    assert ep["skill.index"].tolist() == [0] * 3 + [1] * 7 + [-1]
+    assert ep.metadata["success"] and [a["steps"] for a in ep.metadata["activations"]] == [3, 0, 7]

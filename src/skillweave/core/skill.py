@@ -165,7 +165,8 @@ def _takes_state(cls: type) -> bool:
     """Whether ``cls.to_env_action`` accepts the shared state (decided once per class)."""
     if cls not in _TAKES_STATE:
         params = list(inspect.signature(cls.to_env_action).parameters.values())[1:]  # drop self
-        new = any(p.kind is p.VAR_POSITIONAL for p in params) or len(params) >= 2
+        positional = [p for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+        new = any(p.kind is p.VAR_POSITIONAL for p in params) or len(positional) >= 2
         if not new:
             warnings.warn(f"{cls.__name__}.to_env_action(action) is deprecated: define "
                           "to_env_action(self, action, shared_state) to receive the shared state",

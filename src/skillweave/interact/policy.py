@@ -73,6 +73,11 @@ class GPPolicy:
         return bool(self._models)
 
     @property
+    def action_dim(self) -> int | None:
+        """d_a of the actions it was fitted on (None before the first fit)."""
+        return self._d_a
+
+    @property
     def _model(self) -> object | None:
         """The single model when there is one context (tests and benchmarks inspect it)."""
         return next(iter(self._models.values())) if len(self._models) == 1 else None

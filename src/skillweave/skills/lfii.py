@@ -58,7 +58,7 @@ class LfiiSkill(Skill):
             raise InvalidInputError(f"LfiiSkill {name!r} needs a fitted GP policy (run_lfii(...).policy)")
         if not isinstance(observation_space, gym.spaces.Box):
             raise InvalidInputError(f"LfiiSkill {name!r}: observation_space must be a Box, got {observation_space}")
-        d_a = policy._d_a or 2
+        d_a = policy.action_dim or 2
         cap = max_action if max_action is not None else policy.config.max_action_norm
         if cap is None or not cap > 0:
             raise InvalidInputError(f"LfiiSkill {name!r}: give max_action > 0 (the policy's steps are not bounded)")
