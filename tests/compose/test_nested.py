@@ -157,3 +157,21 @@ def test_run_sequence_records_a_demonstration_episode():
     assert ep["observation.state"][:, 0].tolist() == list(range(1, N + 2))
     assert ep["skill.index"].tolist() == [0] * 3 + [1] * 7 + [-1]
     assert ep.metadata["success"] and [a["steps"] for a in ep.metadata["activations"]] == [3, 0, 7]
+
+
+def test_composed_skill_applies_the_inner_configs_stall_rule():
+    def composed(stall):
+        inner = Composer([GoTo("to4", 4), GoTo("to9", 9)], ProgressOracle(1, N + 1), IdentityEncoder(),
+                         ComposerConfig(n_samples=2, max_activations=5, stall_cooldown=stall))
+        return ComposedSkill(inner, "to9_via", termination=lambda s: int(s) >= 9)
+
+    env = RandomWalkEnv(N)
+    stuck = composed(None)  # the tie goes to "to4", which ends before acting at 5 and is chosen again
+    run_activation(stuck, env, env.reset(options={"start": 5})[0], np.random.default_rng(0), 100)
+    assert stuck.result().status is SkillStatus.TIMEOUT
+    assert {a["skill"] for a in stuck.result().info["inner"]} == {"to4"}
+    moving = composed(1)  # no progress: "to4" sits out the next inner decision
+    obs, *_ = run_activation(moving, env, env.reset(options={"start": 5})[0], np.random.default_rng(0), 100)
+    inner = moving.result().info["inner"]
+    assert moving.result().status is SkillStatus.SUCCESS and obs == 9
+    assert [a["skill"] for a in inner] == ["to4", "to9"] and set(inner[0]["scores"]) == {"to4", "to9"}

@@ -399,12 +399,11 @@ class Composer:
         trace = Trace(skills=[s.name for s in self.skills], seed=seed)
         cfg = self.config
         by_name = {s.name: s for s in self.skills}
-        cooldown: dict[str, int] = {}
-        n_faults: dict[str, int] = defaultdict(int)
+        cooldown = Cooldowns(cfg)
         k = 0
         try:
             for k in range(cfg.max_activations):
-                exclude = {n for n, c in cooldown.items() if c > 0}
+                exclude = cooldown.excluded()
                 dec = self.decide(obs, rng, exclude)
                 record = DecisionRecord(
                     index=k,
@@ -422,8 +421,7 @@ class Composer:
                 trace.decisions.append(record)
                 if observer is not None and dec.chosen is not None:
                     observer(dec, env, obs, k)
-                for n in list(cooldown):
-                    cooldown[n] -= 1
+                cooldown.decided()
                 if dec.chosen is None:
                     why = dec.errors or "every initiation set is false"
                     msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {why}"
@@ -446,22 +444,13 @@ class Composer:
                     message=res.message,
                 )
                 if cfg.stall_cooldown is not None and res.status is not SkillStatus.RUNNING:
-                    with inference_threads(cfg.inference_threads):
-                        g = np.asarray(self.scorer.score(np.stack([dec.state, after])), np.float64).reshape(-1)
-                    record.outcome.score_after = float(g[1])
-                    if g[1] - g[0] <= cfg.stall_tolerance:
-                        cooldown[skill.name] = max(cooldown.get(skill.name, 0), cfg.stall_cooldown)
+                    record.outcome.score_after = cooldown.check_progress(self, skill.name, dec.state, after)
                 if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
                     trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
                                          "message": res.message})
                     log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
                                 skill.name, res.status.value, k, res.message)
-                    n_faults[skill.name] += 1
-                    if cfg.fault_cooldown is None:
-                        cooldown[skill.name] = 10**9
-                    else:
-                        backoff = cfg.fault_backoff ** (n_faults[skill.name] - 1)
-                        cooldown[skill.name] = round(cfg.fault_cooldown * backoff)
+                    cooldown.faulted(skill.name)
                 if terminated:
                     trace.success = bool(info.get("success", False))
                     if "success" not in info:
@@ -485,6 +474,47 @@ class Composer:
             e.add_note(f"skillweave: the composer trace up to this fault ({len(trace.decisions)} decisions) "
                        "is attached as exc.trace")
             raise
+
+
+class Cooldowns:
+    """Which skills sit out the next decisions of an episode (``ComposerConfig.fault_cooldown`` /
+    ``fault_backoff`` after faults, ``stall_cooldown`` after activations without progress). One instance per
+    episode of :meth:`Composer.run`, or per activation of a :class:`~skillweave.compose.nested.ComposedSkill`.
+    """
+
+    def __init__(self, config: ComposerConfig) -> None:
+        self.config = config
+        self.left: dict[str, int] = {}
+        self.n_faults: dict[str, int] = defaultdict(int)
+
+    def excluded(self) -> set[str]:
+        """The skills left out of the next decision."""
+        return {n for n, c in self.left.items() if c > 0}
+
+    def decided(self) -> None:
+        """A decision was taken: every cooldown runs down by one."""
+        for n in list(self.left):
+            self.left[n] -= 1
+
+    def faulted(self, name: str) -> None:
+        """``name`` ended with a failure or violation: it sits out, longer after each repeated fault."""
+        cfg = self.config
+        self.n_faults[name] += 1
+        if cfg.fault_cooldown is None:
+            self.left[name] = 10**9
+        else:
+            self.left[name] = round(cfg.fault_cooldown * cfg.fault_backoff ** (self.n_faults[name] - 1))
+
+    def check_progress(self, composer: Composer, name: str, before: np.ndarray, after: np.ndarray) -> float:
+        """Score the planning states before and after ``name``'s activation; a rise of no more than
+        ``stall_tolerance`` sets its stall cooldown. Returns G(after). (Call only with ``stall_cooldown`` set.)"""
+        cfg = self.config
+        assert cfg.stall_cooldown is not None
+        with inference_threads(cfg.inference_threads):
+            g = np.asarray(composer.scorer.score(np.stack([before, after])), np.float64).reshape(-1)
+        if g[1] - g[0] <= cfg.stall_tolerance:
+            self.left[name] = max(self.left.get(name, 0), cfg.stall_cooldown)
+        return float(g[1])
 
 
 class inference_threads:

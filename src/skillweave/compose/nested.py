@@ -22,7 +22,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from skillweave.compose.composer import ActivationRun, Composer
+from skillweave.compose.composer import ActivationRun, Composer, Cooldowns
 from skillweave.core.interfaces import Dynamics
 from skillweave.core.skill import Skill, SkillResult, SkillStatus
 from skillweave.core.validation import InvalidInputError
@@ -34,7 +34,8 @@ class ComposedSkill(Skill):
     Args:
         composer: the inner composer (its skills, goal scorer, encoder and config: ``max_activations`` bounds
             the inner decisions of one activation, ``max_steps_per_activation`` each inner activation,
-            ``fault_cooldown`` how many inner decisions a faulted inner skill sits out).
+            ``fault_cooldown`` / ``fault_backoff`` / ``stall_cooldown`` which inner skills sit out, as in
+            :meth:`Composer.run`).
         name: the skill's name in the outer library.
         can_start: I_ω on the shared state; default: some inner skill can start.
         termination: the composed skill's goal on the shared state (bool or probability ≥ 0.5 counts),
@@ -68,7 +69,9 @@ class ComposedSkill(Skill):
         self._run: ActivationRun | None = None
         self._action: Any = None
         self._decisions = 0
-        self._cooldown: dict[str, int] = {}
+        self._cooldown = Cooldowns(composer.config)
+        self._start: np.ndarray | None = None  # planning state where the running inner activation began
+        self._scores: dict[str, float | None] = {}
         self._inner: list[dict[str, Any]] = []
 
     # -- the skill contract --------------------------------------------------------------------------------
@@ -98,7 +101,7 @@ class ComposedSkill(Skill):
     def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
         super().on_selected(shared_state, rng)
         self._run, self._action, self._decisions = None, None, 0
-        self._cooldown, self._inner = {}, []
+        self._cooldown, self._inner = Cooldowns(self.composer.config), []
 
     def done(self, shared_state: Any) -> bool:
         """Advance the inner composition to its next inner action; True when the composed skill ended."""
@@ -114,7 +117,7 @@ class ComposedSkill(Skill):
         while True:
             if self._run is None or self._run.ended:
                 if self._run is not None:
-                    self._close_inner()
+                    self._close_inner(shared_state)
                 if self._between(shared_state):
                     return True
             assert self._run is not None
@@ -149,24 +152,25 @@ class ComposedSkill(Skill):
         if self._decisions >= cfg.max_activations:
             self.finish(SkillStatus.TIMEOUT, f"inner activation budget {cfg.max_activations} spent")
             return True
-        exclude = {n for n, c in self._cooldown.items() if c > 0}
-        dec = self.composer.decide(shared_state, self.rng, exclude)
-        for n in list(self._cooldown):
-            self._cooldown[n] -= 1
+        dec = self.composer.decide(shared_state, self.rng, self._cooldown.excluded())
+        self._cooldown.decided()
         self._decisions += 1
         if dec.chosen is None:
             self.finish(SkillStatus.FAILURE, f"no applicable inner skill: {dec.errors or 'every initiation is false'}")
             return True
         skill = next(s for s in self.composer.skills if s.name == dec.chosen)
+        self._start, self._scores = dec.state, dec.scores
         self._run = ActivationRun(skill, shared_state, self.rng, cfg.max_steps_per_activation)
         return False
 
-    def _close_inner(self) -> None:
-        assert self._run is not None
-        r = self._run.skill.result()
-        self._inner.append({"skill": self._run.skill.name, "status": r.status.value, "steps": r.steps,
-                            "message": r.message})
+    def _close_inner(self, shared_state: Any) -> None:
+        """Record the inner activation that just ended and apply the inner config's fault / stall rules."""
+        assert self._run is not None and self._start is not None
+        name, r = self._run.skill.name, self._run.skill.result()
+        self._inner.append({"skill": name, "status": r.status.value, "steps": r.steps, "message": r.message,
+                            "scores": dict(self._scores)})
+        if self.composer.config.stall_cooldown is not None:
+            self._cooldown.check_progress(self.composer, name, self._start, self.composer.encode(shared_state))
         if r.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
-            cool = self.composer.config.fault_cooldown
-            self._cooldown[self._run.skill.name] = 10**9 if cool is None else cool
+            self._cooldown.faulted(name)
         self._run = None
