@@ -8,8 +8,8 @@ layout, and the spec tells the models which of its dimensions are discrete.
 
 Layout (spaces are walked depth first; ``Dict`` keys in Gymnasium's sorted order):
 
-- ``Box``: its values, flattened, continuous (``Box`` of dtype bool / values in {0, 1} with
-  ``binary_boxes``: binary).
+- ``Box``: its values, flattened, continuous (a flag stored in a Box stays continuous: declare it a
+  ``MultiBinary``, or a ``Discrete(2)`` with ``discrete="onehot"``, to have it treated as binary).
 - ``Discrete(n)``: ``discrete="code"`` (default) one dimension holding the code 0..n-1 (``start`` is
   subtracted), categorical with n classes; ``discrete="onehot"``: n binary dimensions.
 - ``MultiBinary``: binary dimensions. ``MultiDiscrete``: one categorical (or one-hot block) per entry.
