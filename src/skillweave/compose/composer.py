@@ -404,12 +404,11 @@ class Composer:
         trace = Trace(skills=[s.name for s in self.skills], seed=seed)
         cfg = self.config
         by_name = {s.name: s for s in self.skills}
-        cooldown: dict[str, int] = {}
-        n_faults: dict[str, int] = defaultdict(int)
+        cooldown = Cooldowns(cfg)
         k = 0
         try:
             for k in range(cfg.max_activations):
-                exclude = {n for n, c in cooldown.items() if c > 0}
+                exclude = cooldown.excluded()
                 dec = self.decide(obs, rng, exclude)
                 record = DecisionRecord(
                     index=k,
@@ -427,8 +426,7 @@ class Composer:
                 trace.decisions.append(record)
                 if observer is not None and dec.chosen is not None:
                     observer(dec, env, obs, k)
-                for n in list(cooldown):
-                    cooldown[n] -= 1
+                cooldown.decided()
                 if dec.chosen is None:
                     why = dec.errors or "every initiation set is false"
                     msg = f"no applicable skill at decision {k} (state {dec.state.tolist()}): {why}"
@@ -451,22 +449,13 @@ class Composer:
                     message=res.message,
                 )
                 if cfg.stall_cooldown is not None and res.status is not SkillStatus.RUNNING:
-                    with inference_threads(cfg.inference_threads):
-                        g = np.asarray(self.scorer.score(np.stack([dec.state, after])), np.float64).reshape(-1)
-                    record.outcome.score_after = float(g[1])
-                    if g[1] - g[0] <= cfg.stall_tolerance:
-                        cooldown[skill.name] = max(cooldown.get(skill.name, 0), cfg.stall_cooldown)
+                    record.outcome.score_after = cooldown.check_progress(self, skill.name, dec.state, after)
                 if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
                     trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
                                          "message": res.message})
                     log.warning("skill %r ended with %s at decision %d: %s; re-selecting without it",
                                 skill.name, res.status.value, k, res.message)
-                    n_faults[skill.name] += 1
-                    if cfg.fault_cooldown is None:
-                        cooldown[skill.name] = 10**9
-                    else:
-                        backoff = cfg.fault_backoff ** (n_faults[skill.name] - 1)
-                        cooldown[skill.name] = round(cfg.fault_cooldown * backoff)
+                    cooldown.faulted(skill.name)
                 if terminated:
                     trace.success = bool(info.get("success", False))
                     if "success" not in info:
@@ -490,6 +479,47 @@ class Composer:
             e.add_note(f"skillweave: the composer trace up to this fault ({len(trace.decisions)} decisions) "
                        "is attached as exc.trace")
             raise
+
+
+class Cooldowns:
+    """Which skills sit out the next decisions of an episode (``ComposerConfig.fault_cooldown`` /
+    ``fault_backoff`` after faults, ``stall_cooldown`` after activations without progress). One instance per
+    episode of :meth:`Composer.run`, or per activation of a :class:`~skillweave.compose.nested.ComposedSkill`.
+    """
+
+    def __init__(self, config: ComposerConfig) -> None:
+        self.config = config
+        self.left: dict[str, int] = {}
+        self.n_faults: dict[str, int] = defaultdict(int)
+
+    def excluded(self) -> set[str]:
+        """The skills left out of the next decision."""
+        return {n for n, c in self.left.items() if c > 0}
+
+    def decided(self) -> None:
+        """A decision was taken: every cooldown runs down by one."""
+        for n in list(self.left):
+            self.left[n] -= 1
+
+    def faulted(self, name: str) -> None:
+        """``name`` ended with a failure or violation: it sits out, longer after each repeated fault."""
+        cfg = self.config
+        self.n_faults[name] += 1
+        if cfg.fault_cooldown is None:
+            self.left[name] = 10**9
+        else:
+            self.left[name] = round(cfg.fault_cooldown * cfg.fault_backoff ** (self.n_faults[name] - 1))
+
+    def check_progress(self, composer: Composer, name: str, before: np.ndarray, after: np.ndarray) -> float:
+        """Score the planning states before and after ``name``'s activation; a rise of no more than
+        ``stall_tolerance`` sets its stall cooldown. Returns G(after). (Call only with ``stall_cooldown`` set.)"""
+        cfg = self.config
+        assert cfg.stall_cooldown is not None
+        with inference_threads(cfg.inference_threads):
+            g = np.asarray(composer.scorer.score(np.stack([before, after])), np.float64).reshape(-1)
+        if g[1] - g[0] <= cfg.stall_tolerance:
+            self.left[name] = max(self.left.get(name, 0), cfg.stall_cooldown)
+        return float(g[1])
 
 
 class inference_threads:
@@ -519,35 +549,48 @@ class inference_threads:
             self._torch = None
 
 
-def run_activation(
-    skill: Skill, env: gym.Env, obs: Any, rng: np.random.Generator, max_steps: int
-) -> tuple[Any, float, bool, bool, dict[str, Any]]:
-    """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
+class ActivationRun:
+    """One activation of ``skill`` (AgentFlow lifecycle), advanced one control tick at a time.
 
-    Steps until β_ω fires, the skill ends itself, the environment ends, or ``max_steps``; a skill that
-    raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in its result. An episode
-    that ends counts as the skill's ``SUCCESS`` only with a truthy ``info["success"]``. If ``env.step``
-    raises, the skill is finished with ``FAILURE`` and the exception propagates. Returns the last
-    ``(obs, summed reward, terminated, truncated, info)``; read the outcome from ``skill.result()``.
+    :func:`run_activation` loops over it with ``env.step``; a :class:`~skillweave.compose.nested.ComposedSkill`
+    drives its inner skills' activations with it while the outer loop steps the env, so an activation has
+    one implementation. Per tick: :meth:`next_action` (step cap, ``done`` before acting, ``step``), the
+    environment step, then :meth:`after_step` (the skill ended itself, the episode ended, β_ω).
     """
-    skill.on_selected(obs, rng)
-    total = 0.0
-    terminated = truncated = False
-    info: dict[str, Any] = {}
-    for _ in range(max_steps):
+
+    def __init__(self, skill: Skill, obs: Any, rng: np.random.Generator, max_steps: int) -> None:
+        self.skill, self.rng, self.max_steps = skill, rng, max_steps
+        self.ticks = 0
+        self.ended = False
+        skill.on_selected(obs, rng)
+
+    def next_action(self, obs: Any) -> tuple[bool, Any]:
+        """``(True, action)`` to execute, or ``(False, None)`` when the activation ended before acting."""
+        if self.ticks >= self.max_steps:
+            self.skill.finish(SkillStatus.TIMEOUT, f"step cap {self.max_steps} reached")
+            return self._end()
         try:
-            action = skill.step(obs)
+            # termination checked before acting: a skill may end without a step (no fault is logged)
+            if self.skill.done(obs):
+                if self.skill.result().status is SkillStatus.RUNNING:
+                    self.skill.finish(SkillStatus.SUCCESS, "done before acting")
+                return self._end()
+        except Exception as e:
+            self.skill.finish(SkillStatus.FAILURE, f"done raised {type(e).__name__}: {e}")
+            return self._end()
+        try:
+            action = self.skill.step(obs)
         except Exception as e:  # a faulty skill is recorded; the composer carries on without it
-            skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
-            return obs, total, terminated, truncated, info
-        try:
-            obs, r, terminated, truncated, info = env.step(action)
-        except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
-            skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
-            raise
-        total += float(r)
+            self.skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
+            return self._end()
+        self.ticks += 1
+        return True, action
+
+    def after_step(self, obs: Any, terminated: bool, truncated: bool, info: dict[str, Any]) -> bool:
+        """Account for one environment step; returns whether the activation ended."""
+        skill = self.skill
         if skill.result().status is not SkillStatus.RUNNING:
-            break
+            return self._end_here()
         if terminated or truncated:
             # Success only on a truthy info["success"]; an episode that ends without it is not a success.
             if "success" not in info:
@@ -556,15 +599,54 @@ def run_activation(
                 skill.finish(SkillStatus.SUCCESS, "environment episode ended")
             else:
                 skill.finish(SkillStatus.FAILURE, "environment episode ended (failure)")
-            break
+            return self._end_here()
         try:
             p = skill.pterm(obs)
         except Exception as e:
             skill.finish(SkillStatus.FAILURE, f"termination raised {type(e).__name__}: {e}")
-            break
-        if rng.random() < p:
+            return self._end_here()
+        if self.rng.random() < p:
             skill.finish(SkillStatus.SUCCESS)
+            return self._end_here()
+        return False
+
+    def _end(self) -> tuple[bool, Any]:
+        self.ended = True
+        return False, None
+
+    def _end_here(self) -> bool:
+        self.ended = True
+        return True
+
+
+def run_activation(
+    skill: Skill, env: gym.Env, obs: Any, rng: np.random.Generator, max_steps: int
+) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+    """Run one activation of ``skill`` (AgentFlow lifecycle) from ``obs``.
+
+    Before every act ``skill.done(obs)`` may end the activation (``SUCCESS``, unless the skill finished
+    itself otherwise) with no further step: a skill selected where its goal already holds takes 0 steps.
+    Then it steps until β_ω fires (checked after each act), the skill ends itself, the environment ends, or
+    ``max_steps``; a skill that raises or produces a NaN/inf action ends with ``FAILURE`` and the reason in
+    its result. An episode that ends counts as the skill's ``SUCCESS`` only with a truthy
+    ``info["success"]``. If ``env.step`` raises, the skill is finished with ``FAILURE`` and the exception
+    propagates. Returns the last ``(obs, summed reward, terminated, truncated, info)``; read the outcome
+    from ``skill.result()``.
+    """
+    run = ActivationRun(skill, obs, rng, max_steps)
+    total = 0.0
+    terminated = truncated = False
+    info: dict[str, Any] = {}
+    while True:
+        acting, action = run.next_action(obs)
+        if not acting:
             break
-    else:
-        skill.finish(SkillStatus.TIMEOUT, f"step cap {max_steps} reached")
+        try:
+            obs, r, terminated, truncated, info = env.step(action)
+        except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
+            skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
+            raise
+        total += float(r)
+        if run.after_step(obs, terminated, truncated, info):
+            break
     return obs, total, terminated, truncated, info
