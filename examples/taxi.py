@@ -4,18 +4,8 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
-from skillweave import (
-    Composer,
-    ComposerConfig,
-    ExplorationSchedule,
-    GoalScoreEstimator,
-    GSEConfig,
-    GymStateEncoder,
-    RetrievalModel,
-    Skill,
-    collect_activations,
-    run_sequence,
-)
+from skillweave import (Composer, ComposerConfig, ExplorationSchedule, GoalScoreEstimator, GSEConfig, GymStateEncoder,
+                        RetrievalModel, Skill, collect_activations, run_sequence)
 
 NAMES = ("to_passenger", "pick_up", "to_destination", "drop_off")
 
