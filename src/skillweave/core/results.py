@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from skillweave.core.validation import InvalidInputError
+
 
 def machine_info() -> dict[str, Any]:
     """A short description of the machine a result was produced on."""
@@ -87,3 +89,58 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     centre = (p + z**2 / (2 * n)) / den
     half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / den
     return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def seed_ranges(*ranges: tuple[int, int]) -> tuple[int, ...]:
+    """The seeds ``start, start + 1, …, stop − 1`` of each ``(start, stop)`` pair, in order."""
+    return tuple(s for start, stop in ranges for s in range(start, stop))
+
+
+@dataclasses.dataclass(frozen=True)
+class SeedSplit:
+    """Design seeds (anything may be chosen on them) and evaluation seeds (never used for a choice).
+
+    Issue 17's evaluation protocol: every reproduction declares both, they are disjoint (checked here), and
+    the reported numbers come from the evaluation seeds only. ``note`` says what a seed is where that is not
+    a plain environment seed (e.g. a (data seed, start seed) pair); ``roles`` optionally names the evaluation
+    seeds of each part of a reproduction.
+    """
+
+    design: tuple[int, ...]
+    evaluation: tuple[int, ...]
+    note: str = ""
+    roles: dict[str, list[int]] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.evaluation:
+            raise InvalidInputError("seeds.evaluation is empty: a reproduction must evaluate on some seed")
+        shared = sorted(set(self.design) & set(self.evaluation))
+        if shared:
+            more = f" (and {len(shared) - 5} more)" if len(shared) > 5 else ""
+            raise InvalidInputError(
+                f"seeds.design and seeds.evaluation overlap in {shared[:5]}{more}: evaluation seeds must never "
+                "have been used for a choice (issue 17); pick another evaluation offset or fewer seeds"
+            )
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"design": [...], "evaluation": [...], "note": ..., "roles": ...}`` for ``NAME.json``."""
+        doc: dict[str, Any] = {"design": sorted(set(self.design)), "evaluation": sorted(set(self.evaluation))}
+        if self.note:
+            doc["note"] = self.note
+        if self.roles:
+            doc["roles"] = {k: list(v) for k, v in self.roles.items()}
+        return doc
+
+
+def rate_with_interval(successes: int | float, n: int, key: str = "success_rate") -> dict[str, Any]:
+    """``{key: successes / n, key + "_wilson95": [lo, hi]}``, the 95% Wilson interval (both None for n = 0)."""
+    s = int(np.rint(successes))
+    lo, hi = wilson_interval(s, n)
+    return {key: s / n if n > 0 else None, f"{key}_wilson95": [lo, hi] if n > 0 else None}
+
+
+def quartiles(values: Any, axis: int = 0) -> dict[str, Any]:
+    """``{"q1", "median", "q3"}`` of ``values`` along ``axis`` (over randomisations), as lists or floats."""
+    a = np.asarray(values, dtype=float)
+    q = np.quantile(a, [0.25, 0.5, 0.75], axis=axis)
+    return {"q1": q[0].tolist(), "median": q[1].tolist(), "q3": q[2].tolist()}

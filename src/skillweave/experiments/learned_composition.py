@@ -27,7 +27,7 @@ import torch
 
 from skillweave.compose import Composer, ComposerConfig, plot_trace, run_activation
 from skillweave.core.episode import Episode
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, rate_with_interval, seed_ranges, write_results
 from skillweave.core.skill import Skill
 from skillweave.data import save_episodes
 from skillweave.dynamics import VAE, DynamicsTrainConfig, MLPDynamics, VAEConfig, VAEStateEncoder
@@ -52,6 +52,12 @@ NAME = "learned-composition"
 LATENT_KEY = "observation.latent"
 HOME_POINT = np.array([0.15, 0.15])
 SKILL_NAMES = ("planner_reach", "dmp_transport", "cnn_insert", "dmp_retreat", "planner_home")
+# Design seeds (issue 17): the pre-issue-17 evaluation seeds, StageTask resets 100000-100199 (the distractor
+# was swapped after --quick runs on the first 50, docs/learned-models.md) and the learned random walk's
+# 0-99. The models' own training resets (10000+, 20000+, 50000+, 60000+, 70000+) are added per config.
+DESIGN_SEEDS = seed_ranges((100_000, 100_200))
+RANDOM_WALK_DESIGN_SEEDS = seed_ranges((0, 100))
+EVALUATION_OFFSET = 200_000  # fresh, and clear of every training reset (20000+ holds the held-out demos)
 
 
 @dataclass(frozen=True)
@@ -67,6 +73,8 @@ class RandomWalkLearnedConfig:
     n_samples: int = 16
     oracle_noise: float = 0.2
     dynamics_epochs: int = 80
+    seed_offset: int = EVALUATION_OFFSET  # evaluation walks: seeds seed_offset, seed_offset + 1, ...
+    design_seeds: tuple[int, ...] = RANDOM_WALK_DESIGN_SEEDS
 
 
 @dataclass(frozen=True)
@@ -118,7 +126,9 @@ class Config:
     seeds_per_cell: int = 25
     random_walk: RandomWalkLearnedConfig = field(default_factory=RandomWalkLearnedConfig)
     torch_threads: int = 1
-    data_seed: int = 0
+    data_seed: int = 0  # the one training seed: every model is fitted on data seed 0 (n_training_seeds = 1)
+    seed_offset: int = EVALUATION_OFFSET  # evaluation episodes: StageTask seeds seed_offset, seed_offset + 1, ...
+    design_seeds: tuple[int, ...] = DESIGN_SEEDS
     quick: bool = False
 
 
@@ -129,7 +139,36 @@ def make_config(quick: bool = False, seeds: int | None = None) -> Config:
         cfg = replace(cfg, seeds=50, quick=True, random_walk=replace(cfg.random_walk, seeds=50))
     if seeds is not None:
         cfg = replace(cfg, seeds=seeds, random_walk=replace(cfg.random_walk, seeds=seeds))
+    seed_split(cfg)  # disjoint, or a clear error before any work
     return cfg
+
+
+def training_seeds(cfg: Config) -> list[int]:
+    """The StageTask resets the models are trained on (demonstrations and each skill's rollouts)."""
+    seeds = [10_000 + i for i in range(cfg.n_train_demos)] + [20_000 + i for i in range(cfg.n_heldout_demos)]
+    seeds += [50_000 + i for i in range(cfg.n_bc_demos)] + [60_000 + i for i in range(cfg.n_dmp_demos)]
+    for k, name in enumerate(SKILL_NAMES):
+        n = cfg.insert_rollouts if name == "cnn_insert" else cfg.rollouts_per_skill
+        seeds += [70_000 + 1000 * k + i for i in range(n)]
+    return seeds
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design seeds (declared + training resets) and the evaluation seeds this config runs, by role."""
+    rw = cfg.random_walk
+    roles = {
+        "composition": [cfg.seed_offset + i for i in range(cfg.seeds)],
+        "random_walk": [rw.seed_offset + i for i in range(rw.seeds)],
+    }
+    design = (*cfg.design_seeds, *training_seeds(cfg), *rw.design_seeds, *range(rw.rollouts_per_skill))
+    return SeedSplit(
+        design,
+        tuple(s for v in roles.values() for s in v),
+        note=f"(data seed, episode seed) pairs: data seed {cfg.data_seed} trains every model; the lists hold "
+        "episode seeds: StageTask resets (composition; design also holds the training resets) and RandomWalk "
+        "resets (random_walk; design also holds its rollout resets)",
+        roles=roles,
+    )
 
 
 # -- skills of the testbed ---------------------------------------------------------------------------------
@@ -425,8 +464,9 @@ def _success(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r["success"] for r in rows]
     acts = [r["activations"] for r in rows if r["success"]]
     return {
-        "success_rate": float(np.mean(ok)),
+        **rate_with_interval(int(np.sum(ok)), len(ok)),
         "n_seeds": len(ok),
+        "n_training_seeds": 1,  # one data seed trains every model
         "mean_activations": float(np.mean(acts)) if acts else None,
     }
 
@@ -476,7 +516,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     )
 
     t0 = time.perf_counter()
-    seeds = [100_000 + i for i in range(cfg.seeds)]
+    split = seed_split(cfg)
+    seeds = split.roles["composition"]
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
     modes = ["composed", *SKILL_NAMES, "planner_reach+dmp_transport"]
     cells = [{"models": str(models), "seeds": c, "mode": mode, "cfg": cfg} for mode in modes for c in chunks]
@@ -517,7 +558,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             "dynamics_below_copy_last": dyn["nstep_error"] < dyn["copy_last_error"],
         },
     }
-    write_results(out_dir, NAME, results, config=dataclasses.asdict(cfg), seeds=seeds, durations=durations)
+    write_results(out_dir, NAME, results, config=dataclasses.asdict(cfg), seeds=split.to_json(),
+                  durations=durations)
     return results
 
 
@@ -573,7 +615,7 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
 
     def evaluate(scorer_fn, dyn: dict[str, MLPDynamics] | None, noise: float) -> dict[str, Any]:
         acts, ok = [], []
-        for k in range(cfg.seeds):
+        for k in range(cfg.seed_offset, cfg.seed_offset + cfg.seeds):
             skills = make_thesis_skills(n, noise if dyn is None else 0.0)
             if dyn is not None:
                 for s in skills:
@@ -592,8 +634,9 @@ def random_walk_learned(cfg: RandomWalkLearnedConfig, seed: int = 0) -> dict[str
         return {
             "median_activations": float(np.median(acts)),
             "mean_activations": float(np.mean(acts)),
-            "success_rate": float(np.mean(ok)),
+            **rate_with_interval(int(np.sum(ok)), len(ok)),
             "n_seeds": cfg.seeds,
+            "n_training_seeds": 0 if dyn is None else 1,
         }
 
     return {

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, quartiles, rate_with_interval, seed_ranges, write_results
 from skillweave.core.validation import InvalidInputError
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
 from skillweave.interact.demonstrators import Demonstrator, ExpertDemonstrator, KeyboardDemonstrator, SimulatedKeys
@@ -30,6 +30,11 @@ from skillweave.interact.salience import RegionExpert, salience_by_avoidance, sa
 from skillweave.sweep import SweepBackend, run_cells
 
 NAME = "lfii-navigation"
+# Design seeds (issue 17): M, e_r, gain and k were chosen on seeds 0-7 (docs/interact.md); the pre-issue-17
+# reported runs (1000-1009; --quick and the keyboard runs on 1000-1003) were looked at while the method and
+# its evaluation took shape. Evaluation: fresh seeds from 20000.
+DESIGN_SEEDS = seed_ranges((0, 8), (1000, 1010))
+EVALUATION_OFFSET = 20_000
 STRATEGIES = tuple(s.value for s in Strategy)
 THESIS_TABLE8 = {
     "none": [0.55, 0.20, 0.38, 0.37],
@@ -49,7 +54,8 @@ THESIS_TABLE9 = {
 class Config:
     """Args:
     seeds: independent repetitions per strategy.
-    seed_offset: first seed (M, e_r, gain were chosen on seeds 0–7; reported runs use fresh seeds).
+    seed_offset: first evaluation seed (fresh: never used for a choice).
+    design_seeds: seeds that choices were made on (M, e_r, gain on 0–7; the old reported runs on 1000–1009).
     strategies: intervention strategies compared.
     lfii: Algorithm 1 settings (n_demos = 12 as in Tables 8–9).
     eval_starts: starts per region for Table 8.
@@ -63,7 +69,8 @@ class Config:
     """
 
     seeds: int = 10
-    seed_offset: int = 1000
+    seed_offset: int = EVALUATION_OFFSET
+    design_seeds: tuple[int, ...] = DESIGN_SEEDS
     strategies: tuple[str, ...] = STRATEGIES
     lfii: LfiiConfig = field(
         default_factory=lambda: LfiiConfig(
@@ -89,7 +96,16 @@ class Config:
 def make_config(quick: bool, seeds: int | None) -> Config:
     """Full: 10 seeds, salience on 3. Quick: 4 seeds, salience on 1 — the same code and settings."""
     cfg = Config(seeds=4, salience_seeds=1) if quick else Config()
-    return replace(cfg, seeds=seeds) if seeds is not None else cfg
+    cfg = replace(cfg, seeds=seeds) if seeds is not None else cfg
+    seed_split(cfg)  # disjoint, or a clear error before any work
+    return cfg
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design seeds (``cfg.design_seeds``) and the evaluation seeds this config runs."""
+    return SeedSplit(tuple(cfg.design_seeds), tuple(range(cfg.seed_offset, cfg.seed_offset + cfg.seeds)),
+                     note="a seed s draws a run's initial demonstrations, expert noise and interventions (the same "
+                     "for every strategy); Table 8's starts come from stream 10000 + s, salience from 20000 + s")
 
 
 def _policy_input(obs: np.ndarray) -> np.ndarray:
@@ -298,7 +314,11 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
         "table8_std": {},
         "table9_std": {},
         "table8_wide_y": {},
+        "table8_wilson95": {},
+        "table9_quartiles": {},
         "per_strategy": {},
+        # each seed trains its own policy (and nodes) from its own demonstrations
+        "n_training_seeds": len({c["seed"] for c in cells}),
     }
     for s in config.strategies:
         mine = [c for c in cells if c["strategy"] == s]
@@ -309,6 +329,13 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
         results["table8_std"][s] = t8.std(0).round(4).tolist()
         results["table9_std"][s] = t9.std(0).round(4).tolist()
         results["table8_wide_y"][s] = np.mean([c["table8_wide_y"] for c in mine], axis=0).round(4).tolist()
+        # Table 8 pools the region starts of every seed (eval_starts each); Table 9's IoU: quartiles over seeds
+        n = config.eval_starts * len(mine)
+        results["table8_wilson95"][s] = [
+            rate_with_interval(float(np.round(t8[:, k] * config.eval_starts).sum()), n)["success_rate_wilson95"]
+            for k in range(t8.shape[1])
+        ]
+        results["table9_quartiles"][s] = {k: np.round(v, 4).tolist() for k, v in quartiles(t9).items()}
         sal = [c["salience"] for c in mine if "salience" in c]
         per: dict[str, Any] = {
             key: float(np.mean([c[key] for c in mine]))
@@ -429,7 +456,8 @@ def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     """All (strategy, seed) cells → Tables 8–9, salience summary, figures, ``lfii-navigation.json``."""
     t0 = time.perf_counter()
-    seeds = list(range(config.seed_offset, config.seed_offset + config.seeds))
+    split = seed_split(config)
+    seeds = list(split.evaluation)
     cells = [
         {"strategy": s, "seed": seed, "seed_index": i, "config": config}
         for i, seed in enumerate(seeds)
@@ -445,7 +473,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     results["figures"] = _figures(outputs, config, out_dir)
     results["cells"] = [{k: v for k, v in c.items() if k != "figure"} for c in outputs]
     durations = {"cells_s": t_cells, "total_s": time.perf_counter() - t0}
-    write_results(out_dir, NAME, results, config=config, seeds=seeds, durations=durations)
+    write_results(out_dir, NAME, results, config=config, seeds=split.to_json(), durations=durations)
     return results
 
 

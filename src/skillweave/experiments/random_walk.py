@@ -18,13 +18,17 @@ from rich.table import Table
 from skillweave.compose import Composer, ComposerConfig, plot_trace
 from skillweave.compose.baselines import SMDPQConfig, SMDPQLearner, run_fixed_policy
 from skillweave.core import IdentityEncoder
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, rate_with_interval, seed_ranges, write_results
 from skillweave.envs.random_walk import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
 from skillweave.skills.random_walk import THESIS_SKILLS, make_thesis_skills
 from skillweave.sweep import SweepBackend, run_cells
 
 NAME = "random-walk"
+# Seeds the development runs looked at (the pre-issue-17 defaults, offset 0: walk19 0-199, heatmap 1000-1049,
+# baselines 5000-5099, SMDP-Q training seeds 0-4, the test's and --quick's subsets of them): design seeds.
+DESIGN_SEEDS = seed_ranges((0, 200), (1000, 1050), (5000, 5100))
+EVALUATION_OFFSET = 20_000  # fresh: walk19 20000+, heatmap 21000+, baselines 25000+, SMDP-Q 20000+
 
 
 @dataclass(frozen=True)
@@ -45,7 +49,8 @@ class Config:
     smdp_eval_seeds: int = 20
     max_activations: int = 1000
     max_steps_per_activation: int = 1000
-    seed: int = 0
+    seed: int = EVALUATION_OFFSET  # first evaluation seed; every seed below is an offset from it
+    design_seeds: tuple[int, ...] = DESIGN_SEEDS
     quick: bool = False
 
 
@@ -56,7 +61,29 @@ def make_config(quick: bool = False, seeds: int | None = None) -> Config:
                       heatmap_seeds=20, baseline_seeds=40, smdp_train_episodes=1500, quick=True)
     if seeds is not None:
         cfg = replace(cfg, walk19_seeds=seeds, heatmap_seeds=seeds, baseline_seeds=seeds)
+    seed_split(cfg)  # disjoint, or a clear error before any work
     return cfg
+
+
+def _smdp_seeds(cfg: Config) -> list[int]:
+    return [cfg.seed + s for s in range(3 if cfg.quick else 5)]
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design seeds (``cfg.design_seeds``) and the evaluation seeds this config runs, by role."""
+    roles = {
+        "walk19": [cfg.seed + i for i in range(cfg.walk19_seeds)],
+        "heatmap": [cfg.seed + 1000 + i for i in range(cfg.heatmap_seeds)],
+        "baselines": [cfg.seed + 5000 + i for i in range(cfg.baseline_seeds)],
+        "smdp_q_training": _smdp_seeds(cfg),
+    }
+    return SeedSplit(
+        tuple(cfg.design_seeds),
+        tuple(s for v in roles.values() for s in v),
+        note="environment seeds of the walk (and of the oracle's noise); smdp_q_training: SMDP Q-learning "
+        "training seeds (training episodes seed*100000+ep, greedy evaluation 10000+seed*1000+i)",
+        roles=roles,
+    )
 
 
 def composer_for(n_states: int, dyn_noise: float, goal_noise: float, seed: int, cfg: Config) -> Composer:
@@ -130,7 +157,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     cfg = config
 
     # -- 19-state walk: Fig 16 ----------------------------------------------------------------------------
-    seeds19 = [cfg.seed + i for i in range(cfg.walk19_seeds)]
+    split = seed_split(cfg)
+    seeds19 = split.roles["walk19"]
     chunks = _chunk(seeds19, 8)
     noisy = run_cells(composed_cell, [dict(n_states=19, dyn_noise=cfg.walk19_noise, goal_noise=cfg.walk19_noise,
                                            seeds=c, cfg=cfg) for c in chunks], backend, "walk19 noisy")
@@ -147,7 +175,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     t1 = time.perf_counter()
     N = cfg.walk100_states
     grid = list(cfg.grid)
-    hm_seeds = [cfg.seed + 1000 + i for i in range(cfg.heatmap_seeds)]
+    hm_seeds = split.roles["heatmap"]
     cells = [dict(n_states=N, dyn_noise=p, goal_noise=q, seeds=hm_seeds, cfg=cfg) for p in grid for q in grid]
     res = run_cells(composed_cell, cells, backend, f"walk{N} heatmap")
     mean_grid = np.array([_acts([r]).mean() for r in res]).reshape(len(grid), len(grid))
@@ -158,7 +186,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
 
     # -- baselines on the 100-state walk, noise-free ----------------------------------------------------
     t2 = time.perf_counter()
-    b_seeds = [cfg.seed + 5000 + i for i in range(cfg.baseline_seeds)]
+    b_seeds = split.roles["baselines"]
     modes = [s.name for s in THESIS_SKILLS] + ["uniform_random"]
     bres = run_cells(baseline_cell, [dict(n_states=N, mode=m, seeds=b_seeds, cfg=cfg) for m in modes],
                      backend, "baselines")
@@ -168,20 +196,24 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         ok = np.array([s for _, s in r], dtype=bool)
         baselines[m] = {
             "mean_activations": float(acts.mean()),
-            "success_rate": float(ok.mean()),
+            **rate_with_interval(int(ok.sum()), len(ok)),
+            "n_seeds": len(ok),
             "mean_activations_successful": float(acts[ok].mean()) if ok.any() else None,
+            "n_training_seeds": 0,  # nothing is trained: fixed selection rules
         }
     composed_b = run_cells(composed_cell, [dict(n_states=N, dyn_noise=0.0, goal_noise=0.0, seeds=c, cfg=cfg)
                                            for c in _chunk(b_seeds, 8)], backend, "composed")
     composed_acts = _acts(composed_b)
+    composed_ok = [ok for c in composed_b for _, ok in c]
     baselines["composed_eq10"] = {"mean_activations": float(composed_acts.mean()),
-                                  "success_rate": float(np.mean([ok for c in composed_b for _, ok in c]))}
+                                  **rate_with_interval(int(np.sum(composed_ok)), len(composed_ok)),
+                                  "n_seeds": len(composed_ok), "n_training_seeds": 0}  # oracle models
     durations["baselines"] = time.perf_counter() - t2
 
     # -- SMDP Q-learning over the same options -----------------------------------------------------------
     t3 = time.perf_counter()
     target = float(composed_acts.mean()) * 1.05
-    smdp_seeds = [0, 1, 2] if cfg.quick else [0, 1, 2, 3, 4]
+    smdp_seeds = split.roles["smdp_q_training"]
     sres = run_cells(smdp_cell, [dict(n_states=N, target=target, seed=s, cfg=cfg) for s in smdp_seeds],
                      backend, "SMDP Q-learning")
     matched = [r["episodes_to_match"] for r in sres]
@@ -199,10 +231,14 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             "median_activations_noise_free": float(np.median(acts19_clean)),
             "mean_activations_noise_free": float(acts19_clean.mean()),
             "n_seeds": len(seeds19),
+            **rate_with_interval(sum(ok for c in noisy for _, ok in c), len(seeds19)),
+            "noise_free": rate_with_interval(sum(ok for c in clean for _, ok in c), len(seeds19)),
+            "n_training_seeds": 0,  # oracle models with injected noise: nothing is trained
             "fig16_sequence": trace.sequence,
+            "fig16_seed": cfg.seed,
         },
         "walk100": {"mean_activations": walk100_mean, "median_activations": float(median_grid[0, 0]),
-                    "n_seeds": cfg.heatmap_seeds},
+                    "n_seeds": cfg.heatmap_seeds, "n_training_seeds": 0},
         "heatmap": {
             "dyn_noise": grid,
             "goal_noise": grid,
@@ -221,10 +257,13 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             "target_activations": target,
             "final_greedy_mean_activations": final,
             "train_episodes": cfg.smdp_train_episodes,
+            "n_training_seeds": len(smdp_seeds),
+            "training_seeds": smdp_seeds,
             "curves": [r["curve"] for r in sres],
         },
     }
-    write_results(out_dir, NAME, results, config=cfg, durations=durations, backend=backend.kind)
+    write_results(out_dir, NAME, results, config=cfg, seeds=split.to_json(), durations=durations,
+                  backend=backend.kind)
     _print_summary(results)
     return results
 

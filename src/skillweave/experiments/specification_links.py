@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, rate_with_interval, write_results
 from skillweave.experiments import specifications as spec
 from skillweave.sweep import SweepBackend, run_cells
 
@@ -25,9 +25,15 @@ NEAR = 0.04  # "a path near an item": within the users' clearance (table units)
 
 @dataclass
 class Config:
-    """Data randomisations 1000, 1001, ...; the rest as in the ``specifications`` reproduction."""
+    """Data randomisations seed_offset, seed_offset + 1, ...; the rest as in the ``specifications`` reproduction.
+
+    Design seeds: the ``specifications`` reproduction's (the 1200 surrogate steps were chosen on data seed 0, the
+    query protocol on 0 and 1000-1008; the pre-issue-17 runs were on 1000-1009).
+    """
 
     seeds: int = 10
+    seed_offset: int = spec.FIG28_OFFSET
+    design_seeds: tuple[int, ...] = spec.DESIGN_SEEDS
     base: spec.Config = field(default_factory=spec.Config)
 
 
@@ -36,7 +42,15 @@ def make_config(quick: bool, seeds: int | None) -> Config:
     cfg = Config(seeds=2 if quick else 10, base=base)
     if seeds is not None:
         cfg.seeds = seeds
+    seed_split(cfg)  # disjoint, or a clear error before any work
     return cfg
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design data seeds and the evaluation data seeds this config runs."""
+    return SeedSplit(tuple(cfg.design_seeds), tuple(cfg.seed_offset + s for s in range(cfg.seeds)),
+                     note="data seeds: each makes a data randomisation and seeds its surrogate's fits (model seeds "
+                     "s, s + 100, ...), its causal test's random paths (s) and its queries (s + 2)")
 
 
 def seed_cell(seed: int, cfg: Config) -> dict:
@@ -104,7 +118,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    seeds = [1000 + s for s in range(config.seeds)]
+    split = seed_split(config)
+    seeds = list(split.evaluation)
     cells = run_cells(seed_cell, [{"seed": s, "cfg": config} for s in seeds], backend, desc="specification-links")
     summary: dict = {}
     for when in ("before", "after"):
@@ -114,11 +129,17 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
             "effect_mean": {t: {o: float(np.mean([c[when]["effect"][t][o] for c in cells])) for o in spec.ITEMS}
                             for t in spec.TYPES},
             "recovered": int(sum(c[when]["recovered"] for c in cells)),
+            # over data sets: the fraction with a link (or recovered), with its 95% Wilson interval
+            "link_rate_wilson95": {t: {o: rate_with_interval(sum(c[when]["links"][t][o] for c in cells),
+                                                             len(cells))["success_rate_wilson95"]
+                                       for o in spec.ITEMS} for t in spec.TYPES},
+            **rate_with_interval(sum(c[when]["recovered"] for c in cells), len(cells), "recovered_rate"),
+            "n_training_seeds": len(cells),
         }
     _plot(summary, cells, out_dir)
     results = {"summary": summary, "per_seed": cells, "expected_links": spec.EXPECTED_LINKS,
                "queries_settings": cells[0]["queries"]["settings"] if cells else None}
-    write_results(out_dir, "specification-links", results, config=asdict(config), seeds=seeds,
+    write_results(out_dir, "specification-links", results, config=asdict(config), seeds=split.to_json(),
                   durations={"wall": time.perf_counter() - t0,
                              "cells_cpu": float(sum(c["seconds"] for c in cells))})
     return results

@@ -21,11 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, quartiles, rate_with_interval, seed_ranges, write_results
 from skillweave.sweep import SweepBackend, run_cells
 
 TYPES = ("careful", "normal", "aggressive")
 ITEMS = ("bowl", "plate", "cutlery", "glass")
+# Design seeds (issue 17): data seeds 0-2 (the main model's data set 0 and its streams 1 (CP-SAT) and 2
+# (queries); editing screens on data seeds 0 and 1; Table 4's 1200 steps and the query protocol on 0) and
+# 1000-1011 (Fig 28's old randomisations 1000-1009; the specification additions chosen on sets A = 1000-1005 and
+# B = 1006-1011; the query protocol checked on 1000-1008; docs/specify.md). Evaluation: fresh data seeds.
+DESIGN_SEEDS = seed_ranges((0, 3), (1000, 1012))
+MAIN_SEED = 20_000  # the main model's data seed (Fig 29-31, Tables 3-5); streams MAIN_SEED + 1, + 2
+FIG28_OFFSET = 21_000  # Fig 28's data randomisations 21000, 21001, ... (specification-links uses the same)
 EXPECTED_LINKS = {
     "careful": {o: True for o in ITEMS},
     "normal": {o: o == "glass" for o in ITEMS},
@@ -54,7 +61,9 @@ class Config:
     interp_weights: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0)
     interp_scenes: int = 10
     rules_examples: tuple[int, ...] = (2, 5, 10, 20, 40)
-    seed: int = 0
+    seed: int = MAIN_SEED  # the main model's data (and model) seed
+    seed_offset: int = FIG28_OFFSET  # Fig 28's data randomisations: seed_offset, seed_offset + 1, ...
+    design_seeds: tuple[int, ...] = DESIGN_SEEDS
     extra: dict = field(default_factory=dict)
 
 
@@ -65,7 +74,20 @@ def make_config(quick: bool, seeds: int | None) -> Config:
                  causal_permutations=2000, rules_examples=(2, 10, 40)) if quick else Config()
     if seeds is not None:
         cfg.seeds = seeds
+    seed_split(cfg)  # disjoint, or a clear error before any work
     return cfg
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design data seeds (``cfg.design_seeds``) and the evaluation data seeds this config runs, by role."""
+    roles = {"main_model": [cfg.seed], "fig28": [cfg.seed_offset + s for s in range(cfg.seeds)]}
+    return SeedSplit(
+        tuple(cfg.design_seeds), (cfg.seed, *roles["fig28"]),
+        note="data seeds: each makes a data randomisation (training scenes + novel-item test scenes) and seeds "
+        "the model fitted on it; main_model's seed s also draws the section streams s + 1 (CP-SAT) and s + 2 "
+        "(queries), and the surrogate's model seeds s, s + 100, ...",
+        roles=roles,
+    )
 
 
 # --- data ---------------------------------------------------------------------------------------------------
@@ -226,6 +248,8 @@ def _editing_section(model, test, cfg: Config, out_dir: Path, rng: np.random.Gen
                 examples.append((i, bad[0]))
     res = {t: float(np.mean(v)) if v else None for t, v in success.items()}
     res_n = {t: len(v) for t, v in success.items()}
+    for t, v in success.items():
+        res[f"{t}_wilson95"] = rate_with_interval(int(np.sum(v)), len(v))["success_rate_wilson95"]
     fig, axes = plt.subplots(len(examples), 3, figsize=(10, 3.4 * len(examples)), squeeze=False)
     for r, (i, z0) in enumerate(examples):
         for c, t in enumerate(TYPES):
@@ -450,8 +474,9 @@ def _on_counts_1_to_9(acc: dict, per_scene: tuple[int, ...]) -> dict:
     def on(xs: list) -> list:
         return [xs[per_scene.index(k)] if k in per_scene else None for k in counts]
 
-    return {v: {"mean": on(a["mean"]), "q1": on(a["q1"]), "q3": on(a["q3"]),
-                "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts} for v, a in acc.items()}
+    return {v: {"mean": on(a["mean"]), "q1": on(a["q1"]), "median": on(a["median"]), "q3": on(a["q3"]),
+                "per_seed": [on(r) for r in a["per_seed"]], "per_scene": counts,
+                "n_training_seeds": a["n_training_seeds"]} for v, a in acc.items()}
 
 
 def fit_surrogate(data, cfg: Config, first=None):
@@ -559,7 +584,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     durations: dict[str, float] = {}
 
     t0 = time.perf_counter()
-    data_seeds = [1000 + s for s in range(config.seeds)]
+    split = seed_split(config)
+    data_seeds = split.roles["fig28"]
     cells = [{"kind": "main", "config": config, "out_dir": str(out_dir)},
              {"kind": "rules", "config": config, "out_dir": str(out_dir)}]
     # a data seed's network cells next to each other, so a worker often reuses the seed's data (made once per
@@ -572,8 +598,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     acc: dict = {}
     for v in config.variants:
         a = np.array([c["accuracy"] for c in cell_out if c["variant"] == v])
-        acc[v] = {"mean": a.mean(0).tolist(), "q1": np.quantile(a, 0.25, axis=0).tolist(),
-                  "q3": np.quantile(a, 0.75, axis=0).tolist(), "per_seed": a.tolist()}
+        # quartiles over the data randomisations, each with its own training data and model fit
+        acc[v] = {"mean": a.mean(0).tolist(), **quartiles(a), "per_seed": a.tolist(), "n_training_seeds": len(a)}
     _fig28(acc, config, out_dir)
     durations["accuracy_cells_cpu"] = float(sum(c["seconds"] for c in cell_out))
     durations.update(main["durations"])
@@ -597,6 +623,10 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
         "envelopes_narrow": all(r["narrows"] for r in results["rules"].values()),
     }
     results["accuracy"] = _on_counts_1_to_9(acc, config.per_scene)
-    write_results(out_dir, "specifications", results, config=config, seeds=data_seeds,
+    # Fig 28: one training seed per randomisation; every other section: the main model's one data seed
+    # (Table 4's surrogate: causal_fits model seeds on it)
+    results["n_training_seeds"] = {"accuracy": config.seeds, "latent": 1, "interpolation": 1, "editing": 1,
+                                   "causal": 1, "causal_model_fits": config.causal_fits}
+    write_results(out_dir, "specifications", results, config=config, seeds=split.to_json(),
                   durations=durations)
     return results
