@@ -62,12 +62,23 @@ def test_reproduction_writes_tables_and_salience(tmp_path):
     )
     results = exp.run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "lfii-navigation.json").read_text())
+    assert doc["seeds"]["evaluation"] == [20_000] and not set(doc["seeds"]["design"]) & {20_000}
+    assert doc["n_training_seeds"] == 1
     for s in ("none", "random_eps", "conditional_random", "conditional_lfii"):
         assert len(doc["table8"][s]) == 4 and len(doc["table9"][s]) == 4
-        assert all(0 <= v <= 1 for v in doc["table8"][s] + doc["table9"][s])
-    for opt in ("option1", "option2"):
-        sal = doc["salience"][opt]
-        assert sal["candidates_after"] <= sal["candidates_before"]
-        assert 0 <= sal["true_regions_kept"] <= 4
+        for rate, (lo, hi) in zip(doc["table8"][s], doc["table8_wilson95"][s]):
+            assert lo <= rate <= hi and hi - lo > 0.1  # 20 starts per region: a wide interval
+        assert doc["table9_quartiles"][s]["median"] == doc["table9"][s]  # one seed
+    # headline (Table 9): conditional LfII's interventions make nodes that cover the target regions 1-3, which
+    # plain demonstrations (none, random ε) leave uncovered (IoU ≈ 0.01-0.05 at this size; LfII 0.2-0.45 on
+    # seeds 20000-20002 and 30000)
+    t9 = {s: np.mean(doc["table9"][s][1:]) for s in doc["table9"]}
+    assert t9["conditional_lfii"] > 0.15 and t9["conditional_lfii"] > 3 * max(t9["none"], t9["random_eps"])
+    # salience option 2 on LfII's nodes keeps every target region from at most a quarter of the nodes
+    sal = doc["salience"]["option2"]
+    assert sal["strategy"] == "conditional_lfii" and sal["true_regions_kept"] == 4
+    assert sal["candidates_after"] <= 0.25 * sal["candidates_before"]
+    opt1 = doc["salience"]["option1"]
+    assert opt1["candidates_after"] <= opt1["candidates_before"]
     assert (tmp_path / "lfii-navigation_fig35.png").exists() and (tmp_path / "lfii-navigation_fig36.png").exists()
     assert results["table9"]["none"] == doc["table9"]["none"]
