@@ -542,6 +542,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
 
     results = {
         "n_train_demos": cfg.n_train_demos,
+        "n_training_seeds": 1,  # data seed cfg.data_seed trains every model behind every figure here
         "gse": gse,
         "gse_unimodal": uni,
         "gse_image": gse_img,
