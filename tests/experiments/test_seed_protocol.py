@@ -60,3 +60,20 @@ def test_rate_and_quartile_helpers():
     assert rate_with_interval(0, 0, "x") == {"x": None, "x_wilson95": None}
     q = quartiles([[0.0, 1.0], [1.0, 2.0], [2.0, 3.0]])
     assert q == {"q1": [0.5, 1.5], "median": [1.0, 2.0], "q3": [1.5, 2.5]}
+
+
+def test_evaluating_on_design_seeds_is_refused_before_any_work(tmp_path):
+    from dataclasses import replace
+
+    from skillweave.experiments import lfii_navigation, random_walk
+    from skillweave.sweep import SweepBackend
+
+    old = replace(random_walk.make_config(False, None), seed=0)  # the pre-issue-17 default seeds
+    with pytest.raises(InvalidInputError, match="overlap"):
+        random_walk.run(old, tmp_path, SweepBackend(workers=1, progress=False))
+    with pytest.raises(InvalidInputError, match="overlap"):
+        lfii_navigation.run(replace(lfii_navigation.make_config(False, None), seed_offset=1000), tmp_path,
+                            SweepBackend(workers=1, progress=False))
+    assert not any(tmp_path.iterdir())  # nothing was written
+    comparison = replace(old, design_seeds=())  # an explicit comparison run on the old seeds
+    assert random_walk.seed_split(comparison).roles["walk19"][:2] == [0, 1]

@@ -492,6 +492,7 @@ def _dynamics_metrics(models: Path, dyn_eval: dict[str, Any], cfg: Config) -> di
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     """Train the models, evaluate composition and single skills, run the learned random walk."""
     cfg = config
+    split = seed_split(cfg)  # before any training: evaluation seeds disjoint from the design seeds
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     models = out_dir / "models"
@@ -516,7 +517,6 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     )
 
     t0 = time.perf_counter()
-    split = seed_split(cfg)
     seeds = split.roles["composition"]
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
     modes = ["composed", *SKILL_NAMES, "planner_reach+dmp_transport"]
