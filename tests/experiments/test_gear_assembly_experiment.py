@@ -103,7 +103,7 @@ def test_training_seeds_key_every_artifact_and_stream():
     assert all(p[k] != q[k] for k in ("demos", "vae_head", "cnn_insert_small", "dmp_pick", "dynamics", "gse_head"))
     assert base.seed(base.demo_seed0, 3) == base.demo_seed0 + 3 and other.seed(other.demo_seed0, 3) != base.seed(
         base.demo_seed0, 3)
-    assert set(base.eval_seeds()).isdisjoint(range(20))  # evaluation seeds are not the design seeds
+    assert set(base.eval_seeds()).isdisjoint(base.design_seeds)  # evaluation seeds are not the design seeds
 
 
 def test_quick_is_the_same_models_and_code_path():

@@ -11,8 +11,7 @@ state (distances to key, door and goal, and the discrete dims); rollout collecti
 mixed-state outcome model and retrieval of recorded activations → greedy Eq. 10 composition on held-out
 layouts, each decision compared with the choice under true futures (the environment cloned by
 ``copy.deepcopy``); beside it, the outcome models with a two-skill lookahead (``lookahead = 2``,
-initiation sets learned from the collection). Evaluation seeds are never used for a design choice; the
-design seeds (demonstrations, collection, and the layouts used while designing) are listed in the JSON.
+initiation sets learned from the collection). Design and evaluation seeds: :func:`seed_split`.
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ import torch
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.diagnostics import selection_report
 from skillweave.core.episode import Episode
-from skillweave.core.results import wilson_interval, write_results
+from skillweave.core.results import SeedSplit, wilson_interval, write_results
 from skillweave.dynamics import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.activations import save_activation_log
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
@@ -65,6 +64,7 @@ class Config:
     eval_seeds: int = 50
     eval_seed0: int = 100_000
     seeds_per_cell: int = 25
+    design_seeds: tuple[int, ...] = DESIGN_CHECK_SEEDS
     gse: GSEConfig = field(
         default_factory=lambda: GSEConfig(feature_keys=(STATE_KEY,), epochs=200, input_noise=0.3)
     )
@@ -105,8 +105,13 @@ def design_seeds(cfg: Config) -> dict[str, list[int]]:
         "train_demos": list(range(cfg.n_train_demos)),
         "heldout_demos": list(range(1000, 1000 + cfg.n_heldout_demos)),
         "collection": list(range(2000, 2000 + cfg.collect_episodes)),
-        "design_checks": list(DESIGN_CHECK_SEEDS),
+        "design_checks": list(cfg.design_seeds),
     }
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    return SeedSplit(tuple(s for v in design_seeds(cfg).values() for s in v),
+                     tuple(range(cfg.eval_seed0, cfg.eval_seed0 + cfg.eval_seeds)), note="KeyDoor layout seeds")
 
 
 # -- models ----------------------------------------------------------------------------------------------
@@ -226,7 +231,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     ev = train(cfg, models, durations)
 
     t0 = time.perf_counter()
-    seeds = [cfg.eval_seed0 + i for i in range(cfg.eval_seeds)]
+    seeds = list(seed_split(cfg).evaluation)
     chunks = [seeds[i : i + cfg.seeds_per_cell] for i in range(0, len(seeds), cfg.seeds_per_cell)]
     rows = [(f, f, None) for f in cfg.families]
     rows += [(f"{f}+L2", f, ev["initiation"]) for f in cfg.lookahead_families if f in cfg.families]
@@ -256,8 +261,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                    for f, t in table.items()},
         "gse": ev["gse"],
         "activations": ev["activations"],
-        "seeds": {"design": sorted({s for v in design_seeds(cfg).values() for s in v}),
-                  "design_by_use": design_seeds(cfg), "evaluation": seeds},
+        "seeds": {**seed_split(cfg).to_json(), "design_by_use": design_seeds(cfg)},
         "targets": {
             "composed_ge_0.98": head["success_rate"] >= 0.98 and cfg.eval_seeds >= 50,
             "decision_agreement_ge_0.95": (head["decision_agreement"] or 0.0) >= 0.95,

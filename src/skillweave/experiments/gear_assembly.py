@@ -36,7 +36,7 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "egl")  # rendering is headless; must precede any mujoco import
 
 from skillweave.core.episode import STATE, Episode, image_key
-from skillweave.core.results import write_results
+from skillweave.core.results import SeedSplit, write_results
 from skillweave.core.validation import InvalidInputError
 from skillweave.sweep import SweepBackend, run_cells
 
@@ -88,13 +88,16 @@ class Config:
     trials: int = 20
     train_seed: int = 0
     train_seeds: tuple[int, ...] = (0, 1, 2)
-    eval_seed0: int = 5000
+    eval_seed0: int = 6000
+    # start states looked at while designing (with training seed 0): 0-19, and 5000-5007 before 6000+ were
+    # made the evaluation seeds
+    design_seeds: tuple[int, ...] = (*range(20), *range(5000, 5008))
     lookahead: int = 3
     lookahead_samples: int = 5  # = RetrievalModel.k: every retrieved neighbour weighs the same at every level
     lookahead_discount: float = 0.9
     explore_epsilon: float = 0.15
     explore_repeats: int = 1
-    selection_trials: int = 4
+    selection_trials: int = 3
     n_demos: int = 50
     n_gse_demos: int = 5
     n_dmp_refs: int = 5
@@ -132,7 +135,7 @@ class Config:
         return base + 100_000 * self.train_seed + i
 
     def eval_seeds(self) -> list[int]:
-        return [self.eval_seed0 + i for i in range(self.trials)]
+        return list(seed_split(self).evaluation)
 
     def __post_init__(self) -> None:
         if self.insert_action not in INSERT_ACTIONS:
@@ -187,6 +190,13 @@ def model_paths(cfg: Config, root: Path) -> dict[str, Path]:
     p["initiation"] = root / f"initiation-{dyn}.safetensors"
     p.update({n: root / f"{n}-{gse}" for n in ("gse_head", "gse_wrist")})
     return p
+
+
+def seed_split(cfg: Config) -> SeedSplit:
+    """Design start states (``cfg.design_seeds``) and the held-out ones this config evaluates on."""
+    return SeedSplit(tuple(cfg.design_seeds), tuple(cfg.eval_seed0 + i for i in range(cfg.trials)),
+                     note="a seed is the start state (reset seed) of a trial, the same for every method and training "
+                     "seed; training seeds (models, demonstrations, exploration) are listed under 'training'")
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
@@ -857,7 +867,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         results["fig20"] = _fig20(rec, models, c0, out_dir)
     log["durations"]["total_s"] = time.perf_counter() - t_all
     write_results(out_dir, NAME, results, config=config,
-                  seeds={"design": list(range(20)), "design_training_seed": 0, "evaluation": seeds,
+                  seeds={**seed_split(config).to_json(), "design_training_seed": 0,
                          "training": list(config.train_seeds)},
                   durations=log["durations"])
     return results
