@@ -41,7 +41,7 @@ from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks.keydoor import SKILL_NAMES, STATE_KEY, KeyDoorEnv, demonstrations, make_library
 from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, make_scorer, progress_features
 from skillweave.tasks.keydoor.env import STATE_DIM, AgentPathRecorder
-from skillweave.tasks.keydoor.metrics import draw_episode, draw_model_table, summarise
+from skillweave.tasks.keydoor.metrics import plot, summarise
 
 NAME = "discrete-skills"
 FAMILIES = ("step", "step_mdn", "outcome", "retrieval")
@@ -54,7 +54,6 @@ DESIGN_CHECK_SEEDS = (*range(5000, 5100), *range(10_000, 10_050))
 @dataclass(frozen=True)
 class Config:
     """Settings of the discrete-skills reproduction (defaults: the full run)."""
-
     n_train_demos: int = 5
     n_heldout_demos: int = 10  # GSE diagnostics only
     demo_detour: float = 0.1
@@ -271,22 +270,6 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                   backend=backend.kind)
     _print_table(results)
     return results
-
-
-def plot(trace: Any, cells: list[tuple[int, int]], table: dict[str, Any], path: Path, headline: str) -> Path:
-    """Left: the composed episode on the grid (path coloured by skill); right: the model-family table."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [1.1, 1]})
-    draw_episode(a, trace, cells, f"composed ({headline} models)")
-    draw_model_table(b, table)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
 
 
 def _print_table(r: dict[str, Any]) -> None:

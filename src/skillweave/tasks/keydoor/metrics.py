@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -82,3 +83,19 @@ def draw_model_table(ax: Any, table: dict[str, dict[str, Any]]) -> None:
     ax.set_ylim(0, 1.1)
     ax.legend(fontsize=8, loc="lower right")
     ax.set_title(f"same activations, {table[names[0]]['n_seeds']} held-out layouts", fontsize=9)
+
+
+def plot(trace: Any, cells: list[tuple[int, int]], table: dict[str, Any], path: Path, headline: str) -> Path:
+    """Left: the composed episode on the grid (path coloured by skill); right: the model-family table."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [1.1, 1]})
+    draw_episode(a, trace, cells, f"composed ({headline} models)")
+    draw_model_table(b, table)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
