@@ -141,3 +141,15 @@ def test_inspect_selection_prints_the_diagnostic(learned, tmp_path, capsys):
     (tmp_path / "bad.json").write_text("{}")
     assert main(["inspect", "selection", str(tmp_path / "bad.json")]) == 2  # one error line, no traceback
     assert "no 'selection' block" in capsys.readouterr().err
+
+
+def test_true_samples_average_a_stochastic_skills_true_future(learned):
+    models, init = learned
+    c = composer(models, init, "retrieval", 1)
+    one = selection_report(c, GraspWorld(), [400])
+    three = selection_report(c, GraspWorld(), [400], true_samples=3)
+    # deterministic skills: the same agreement, three times the probes
+    assert three.decision_agreement == one.decision_agreement
+    assert three.per_skill["grasp_wrong"].probes == 3 * one.per_skill["grasp_wrong"].probes
+    with pytest.raises(ValueError, match="true_samples"):
+        selection_report(c, GraspWorld(), [400], true_samples=0)

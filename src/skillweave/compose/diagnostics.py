@@ -123,13 +123,18 @@ def selection_report(
     env: Any,
     seeds: Iterable[int],
     depth: int | None = None,
+    true_samples: int = 1,
 ) -> SelectionReport:
     """Run composed episodes (:meth:`Composer.run`) on ``seeds`` and compare every decision with the choice
     under true futures.
 
     Args:
         depth: skills looked ahead in the true futures (default: the composer's ``lookahead``).
+        true_samples: real runs of each skill per decision, averaged (a stochastic skill's true future is a
+            distribution, and the composer scores its expectation; 1 suits deterministic skills).
     """
+    if true_samples < 1:
+        raise ValueError(f"true_samples must be >= 1, got {true_samples}")
     cfg = composer.config
     depth = depth or cfg.lookahead
     cap = cfg.max_steps_per_activation
@@ -142,20 +147,23 @@ def selection_report(
         for s in composer.skills:
             if not dec.applicable.get(s.name):
                 continue
-            probe_env, sk = clone.probe(s)
-            o, *_ = run_activation(sk, probe_env, obs, np.random.default_rng(10_000 + seed), cap)
-            res = sk.result()
-            end = composer.encode(o)
             cal = rep.per_skill.setdefault(s.name, SkillCalibration())
-            cal.probes += 1
-            cal.observed_failure.append(float(res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION)))
-            if s.name in dec.failure:
-                cal.predicted_failure.append(dec.failure[s.name])
-            if s.name in dec.predicted:
-                cal.end_error.append(float(np.linalg.norm(dec.predicted[s.name][:, -1].mean(0) - end)))
-                cal.copy_last_error.append(float(np.linalg.norm(dec.state - end)))
-            v = _true_value(composer, probe_env, o, depth - 1, s.name, seed, cap)
-            true[s.name] = v if depth == 1 else cfg.lookahead_discount * v
+            values = []
+            for j in range(true_samples):
+                probe_env, sk = clone.probe(s)
+                o, *_ = run_activation(sk, probe_env, obs, np.random.default_rng(10_000 + seed + 7919 * j), cap)
+                res = sk.result()
+                end = composer.encode(o)
+                cal.probes += 1
+                cal.observed_failure.append(float(res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION)))
+                if s.name in dec.failure:
+                    cal.predicted_failure.append(dec.failure[s.name])
+                if s.name in dec.predicted:
+                    cal.end_error.append(float(np.linalg.norm(dec.predicted[s.name][:, -1].mean(0) - end)))
+                    cal.copy_last_error.append(float(np.linalg.norm(dec.state - end)))
+                v = _true_value(composer, probe_env, o, depth - 1, s.name, seed, cap)
+                values.append(v if depth == 1 else cfg.lookahead_discount * v)
+            true[s.name] = float(np.mean(values))
         clone.back()
         valid = {n: v for n, v in true.items() if dec.scores.get(n) is not None}
         if not valid:

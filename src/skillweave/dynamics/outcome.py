@@ -49,6 +49,9 @@ class OutcomeConfig:
         n_mixtures: K components of the joint outcome mixture.
         ensemble: M members (bootstrap-weighted); their disagreement is the epistemic spread.
         epochs / batch_size / lr / weight_decay: Adam settings.
+        min_updates: at least this many gradient steps whatever the data size (more epochs when a skill has
+            few activations: with 100 activations and batch 128 one epoch is one step, and 300 epochs left
+            never-failing skills predicted to fail 10-15 % of the time).
         seed: initialisation, bootstrap and shuffling seed.
     """
 
@@ -60,6 +63,7 @@ class OutcomeConfig:
     batch_size: int = 128
     lr: float = 1e-3
     weight_decay: float = 1e-6
+    min_updates: int = 1000
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -296,7 +300,8 @@ class MLPOutcomeModel:
             wts = boot[:, idx]
             return (nll * wts).sum() / wts.sum().clamp_min(1.0)
 
-        self.report = train_minibatch([net], loss, n, epochs=c.epochs, batch_size=c.batch_size, lr=c.lr,
+        epochs = max(c.epochs, math.ceil(c.min_updates / math.ceil(n / c.batch_size)))
+        self.report = train_minibatch([net], loss, n, epochs=epochs, batch_size=c.batch_size, lr=c.lr,
                                       weight_decay=c.weight_decay, seed=c.seed, desc="outcome model",
                                       progress=progress)
         net.export(self)

@@ -4,6 +4,10 @@
    Fig 17 heatmap, baselines).
 2. The learned-models testbed: a Goal Score Estimator (MDN) and latent dynamics learned from a few
    demonstrations compose a planner, a DMP and an image policy (when that part is installed).
+3. The robot: the simulated Panda composes the gear assembly (MP, DMP and CNN skills, a 3-skill lookahead)
+   with the models shipped in the package (trained by ``skillweave reproduce gear-assembly``), written as
+   an MP4 with the running skill and its value overlaid, a frame strip and the trace (open it in
+   ``skillweave serve``).
 """
 
 from __future__ import annotations
@@ -50,6 +54,13 @@ def main(out_dir: Path, backend: SweepBackend, console: Console | None = None) -
         for k, v in _flatten(lc).items():
             if isinstance(v, int | float) and not isinstance(v, bool):
                 table.add_row("learned composition", k, f"{v:.3g}")
+    gear = importlib.import_module("skillweave.experiments.gear_assembly")
+    if gear.ASSETS.is_dir():
+        console.rule("the robot: a composed gear assembly on a simulated Panda")
+        g = gear.composed_demo(gear.ASSETS, out_dir / "gear-assembly")
+        table.add_row("gear assembly", "composed run (seed 6000)", f"{'success' if g['success'] else 'failed'}: "
+                      f"{' → '.join(g['sequence'])}")
+        table.add_row("gear assembly", "video", str(out_dir / "gear-assembly" / g["video"]))
     console.print(table)
     console.print(f"plots and JSON in [bold]{out_dir}[/bold]; took {time.perf_counter() - t0:.0f}s")
     return 0

@@ -41,6 +41,8 @@ from skillweave.core.validation import InvalidInputError
 from skillweave.sweep import SweepBackend, run_cells
 
 NAME = "gear-assembly"
+# models of one training seed that ``skillweave demo`` composes with (export_assets; see docs/gear-assembly.md)
+ASSETS = Path(__file__).resolve().parents[1] / "assets" / NAME
 METHODS = ("MP", "DMP", "CNN")
 TASKS = ("pick", "move", "insert")
 HEAD, WRIST = image_key("head"), image_key("wrist")
@@ -543,6 +545,7 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
         if record:
             out["frames_head"] = np.stack([h for h, _ in frames])
             out["frames_wrist"] = np.stack([w for _, w in frames])
+            out["trace"] = trace.to_dict()
     elif kind == "selection":
         from skillweave.compose.diagnostics import selection_report
 
@@ -865,6 +868,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         (r for r in comp if "frames_head" in r), None)
     if rec is not None:
         results["fig20"] = _fig20(rec, models, c0, out_dir)
+        results["video"] = write_run_video(rec, out_dir / f"{NAME}_composed.mp4")
+        (out_dir / f"{NAME}-trace.json").write_text(json.dumps(rec["trace"], indent=1))
     log["durations"]["total_s"] = time.perf_counter() - t_all
     write_results(out_dir, NAME, results, config=config,
                   seeds={**seed_split(config).to_json(), "design_training_seed": 0,
@@ -916,3 +921,52 @@ def _fig20(rec: dict[str, Any], models: Path, cfg: Config, out_dir: Path) -> dic
     Image.fromarray(strip).resize((strip.shape[1] * 2, strip.shape[0] * 2), Image.NEAREST).save(
         out_dir / f"{NAME}_strip.png")
     return {"seed": rec["seed"], "sequence": rec["sequence"], **{k: v.tolist() for k, v in traces.items()}}
+
+
+def write_run_video(rec: dict[str, Any], path: Path) -> str:
+    """MP4 of a recorded composed run (head over wrist camera, 4× upscaled) with the running skill and the
+    composer's value of it overlaid on every frame; a frame strip PNG beside it."""
+    from skillweave.data.video import frame_strip, write_video
+
+    frames = np.concatenate([rec["frames_head"], rec["frames_wrist"]], axis=1)
+    captions: list[str | None] = [f"start: seed {rec['seed']}"]
+    for d in rec["trace"]["decisions"]:
+        if d.get("outcome") is None:
+            continue
+        score = d["scores"].get(d["chosen"])
+        label = f"{d['chosen']}  value {score:.2f}" if score is not None else str(d["chosen"])
+        captions += [f"{label}  ({d['outcome']['status']})"] * int(d["outcome"]["steps"])
+    captions = (captions + [captions[-1]] * len(frames))[: len(frames)]
+    write_video(frames, path, fps=20, captions=captions, scale=4)
+    frame_strip(frames, path.with_suffix(".png"), n=8, captions=captions, scale=3)
+    return path.name
+
+
+def export_assets(models: Path, cfg: Config, dest: Path) -> Path:
+    """Copy the models one composed run needs (VAEs, CNN heads, DMPs, retrieval activations, initiation
+    sets, GSEs; not the demonstrations) from a run's ``models`` folder to ``dest``, under the same hashed
+    names, so :func:`composed_demo` can load them — what ``skillweave demo`` ships (a few MB)."""
+    import shutil
+
+    P = model_paths(cfg, Path(models))
+    keys = ["vae_head", "vae_wrist", "dynamics", "initiation", "gse_head", "gse_wrist",
+            *(f"cnn_{t}_small" for t in TASKS), *(f"dmp_{t}" for t in TASKS)]
+    dest.mkdir(parents=True, exist_ok=True)
+    for k in keys:
+        if not P[k].exists():
+            raise InvalidInputError(f"{P[k]} is missing: train the models first (skillweave reproduce {NAME})")
+        target = dest / P[k].name
+        if target.exists():
+            shutil.rmtree(target) if target.is_dir() else target.unlink()
+        (shutil.copytree if P[k].is_dir() else shutil.copy2)(P[k], target)
+    return dest
+
+
+def composed_demo(models: Path, out_dir: Path, seed: int = 6000, cfg: Config | None = None) -> dict[str, Any]:
+    """One composed gear-assembly run from saved models, written as MP4 + frame strip + trace JSON."""
+    cfg = cfg or make_config(True, None)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rec = _trial_cell("composed", "composed", "full", seed, str(models), cfg, record=True, lookahead=cfg.lookahead)
+    (out_dir / f"{NAME}-trace.json").write_text(json.dumps(rec["trace"], indent=1))
+    return {"success": rec["success"], "sequence": rec["sequence"],
+            "video": write_run_video(rec, out_dir / f"{NAME}_composed.mp4"), "wall_s": rec["wall_s"]}
