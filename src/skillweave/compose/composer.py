@@ -114,6 +114,7 @@ class Decision:
     greedy_scores: dict[str, float | None] = field(default_factory=dict)  # E[G(end)] when lookahead > 1
     failure: dict[str, float] = field(default_factory=dict)  # predicted P(failure), outcome models only
     seconds: float = 0.0
+    plan: Any = None  # the planner's PlanResult (best sequence, node count) when a planner selects
 
 
 class Composer:
@@ -127,6 +128,9 @@ class Composer:
         initiation: initiation sets on planning states for the levels of a lookahead below the first (an
             :class:`~skillweave.dynamics.initiation.InitiationModel`: ``applicable(states, names)``);
             ``None``: every skill counts as applicable there.
+        planner: a selection rule over skill *sequences* (:mod:`skillweave.compose.planning`: beam search,
+            MCTS); ``None``: Eq. 10 (or its exhaustive ``lookahead``). It receives the first level as Eq. 10
+            predicted and scored it and replaces each first skill's score with its best plan's value.
     """
 
     def __init__(
@@ -136,6 +140,7 @@ class Composer:
         encoder: StateEncoder,
         config: ComposerConfig | None = None,
         initiation: Any | None = None,
+        planner: Any | None = None,
     ) -> None:
         if not skills:
             raise InvalidInputError("a composer needs at least one skill")
@@ -155,6 +160,10 @@ class Composer:
         self.encoder = encoder
         self.config = config or ComposerConfig()
         self.initiation = initiation
+        if planner is not None and (self.config.lookahead > 1 or not hasattr(planner, "plan")):
+            raise InvalidInputError("a planner needs a .plan(...) method and replaces ComposerConfig.lookahead; "
+                                    f"got planner {type(planner).__name__} with lookahead {self.config.lookahead}")
+        self.planner = planner
 
     # -- validation -------------------------------------------------------------------------------------
     def check_skills(self, observation: Any) -> None:
@@ -227,7 +236,14 @@ class Composer:
                 scores[n] = float(row.mean())
         failure = self._failure(active, state)
         greedy: dict[str, float | None] = {}
-        if cfg.lookahead > 1 and predicted:
+        plan = None
+        if self.planner is not None and predicted:
+            greedy = dict(scores)
+            roots = {n: predicted[n][:, -1, :] for n in predicted if scores[n] is not None}
+            usable = [s for s in self.skills if s.name not in exclude]
+            plan = self.planner.plan(self, state, roots, usable, rng, {n: scores[n] for n in roots})
+            scores.update(plan.scores)
+        elif cfg.lookahead > 1 and predicted:
             greedy = dict(scores)
             names = [n for n in predicted if scores[n] is not None]
             by_name = {s.name: s for s in self.skills}
@@ -239,7 +255,7 @@ class Composer:
             for n, row in zip(names, vals.reshape(len(names), cfg.n_samples)):
                 scores[n] = float(row.mean())
         chosen = self._argmax(scores)
-        return Decision(chosen, scores, predicted, applicable, errors, state, greedy, failure)
+        return Decision(chosen, scores, predicted, applicable, errors, state, greedy, failure, plan=plan)
 
     def _failure(self, active: list[Skill], state: np.ndarray) -> dict[str, float]:
         out = {}
@@ -294,32 +310,8 @@ class Composer:
 
     def _sample_ends(self, skills: list[Skill], states: np.ndarray, n: int,
                      rng: np.random.Generator) -> dict[str, np.ndarray]:
-        """Where each skill's activation ends from every state: name -> (N, n, d). A failed activation ends
-        where the failure left the world, so its value is that state's (the skill is not re-run there)."""
-        out: dict[str, np.ndarray] = {}
-        groups: dict[Any, list[Skill]] = defaultdict(list)
-        for s in skills:
-            many = getattr(type(s.dynamics), "sample_outcome_many", None)
-            if many is not None and isinstance(s.dynamics, BatchableDynamics):
-                groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
-            else:
-                groups[id(s)].append(s)
-        for members in groups.values():
-            try:
-                dyn = members[0].dynamics
-                if hasattr(type(dyn), "sample_outcome_many") and len(members) > 1:
-                    res = type(dyn).sample_outcome_many([m.dynamics for m in members], states, n, rng)
-                    ends = [r.end for r in res]
-                elif hasattr(dyn, "sample_outcome"):
-                    ends = [dyn.sample_outcome(states, n, rng).end]
-                else:
-                    ends = [np.asarray(dyn.sample(states, self.config.horizon, n, rng))[:, :, -1]]
-                for m, e in zip(members, ends):
-                    if np.isfinite(e).all():
-                        out[m.name] = np.asarray(e, np.float64)
-            except Exception as e:  # a model that fails inside the lookahead only loses that branch
-                log.debug("lookahead sampling failed for %s: %s", [m.name for m in members], e)
-        return out
+        """Where each skill's activation ends from every state: name -> (N, n, d) (see :func:`sample_ends`)."""
+        return sample_ends(skills, states, n, rng, self.config.horizon)
 
     def _predict(
         self, active: list[Skill], state: np.ndarray, rng: np.random.Generator, errors: dict[str, str]
@@ -490,6 +482,39 @@ class Composer:
             e.add_note(f"skillweave: the composer trace up to this fault ({len(trace.decisions)} decisions) "
                        "is attached as exc.trace")
             raise
+
+
+def sample_ends(skills: Sequence[Skill], states: np.ndarray, n: int, rng: np.random.Generator,
+                horizon: int) -> dict[str, np.ndarray]:
+    """Where each skill's activation ends from every state (N, d): name -> (N, n, d), skills whose models
+    share a batch key sampled in one ``sample_outcome_many`` call. A failed activation ends where the failure
+    left the world, so its value is that state's (the skill is not re-run there). A model that raises or
+    predicts NaN is left out (it only loses that branch of a lookahead); step models are rolled ``horizon``
+    steps. Shared by the composer's lookahead and :mod:`skillweave.compose.planning`."""
+    out: dict[str, np.ndarray] = {}
+    groups: dict[Any, list[Skill]] = defaultdict(list)
+    for s in skills:
+        many = getattr(type(s.dynamics), "sample_outcome_many", None)
+        if many is not None and isinstance(s.dynamics, BatchableDynamics):
+            groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
+        else:
+            groups[id(s)].append(s)
+    for members in groups.values():
+        try:
+            dyn = members[0].dynamics
+            if hasattr(type(dyn), "sample_outcome_many") and len(members) > 1:
+                res = type(dyn).sample_outcome_many([m.dynamics for m in members], states, n, rng)
+                ends = [r.end for r in res]
+            elif hasattr(dyn, "sample_outcome"):
+                ends = [dyn.sample_outcome(states, n, rng).end]
+            else:
+                ends = [np.asarray(dyn.sample(states, horizon, n, rng))[:, :, -1]]
+            for m, e in zip(members, ends):
+                if np.isfinite(e).all():
+                    out[m.name] = np.asarray(e, np.float64)
+        except Exception as e:  # a model that fails inside the lookahead only loses that branch
+            log.debug("lookahead sampling failed for %s: %s", [m.name for m in members], e)
+    return out
 
 
 class inference_threads:

@@ -1,0 +1,1 @@
+"""Small tasks of their own (env, skill library, demonstrator, encoder, metrics) built for one question each."""
