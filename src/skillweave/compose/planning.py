@@ -148,9 +148,10 @@ class BeamPlanner:
             nodes += len(par)
             f = first[par]
             v = self.discount ** (level - 1) * kg
-            for i in np.flatnonzero(v > best[f]):
-                best[f[i]] = v[i]
-                best_plan[f[i]] = [*seqs[par[i]], ex.names[sk[i]]]
+            for i in np.argsort(v, kind="stable"):  # ascending: the best child of a branch is written last
+                if v[i] > best[f[i]]:
+                    best[f[i]] = v[i]
+                    best_plan[f[i]] = [*seqs[par[i]], ex.names[sk[i]]]
             keep = self._select(f, kg)
             parts, last, first = kid[keep], sk[keep], f[keep]
             seqs = [[*seqs[par[i]], ex.names[sk[i]]] for i in keep]

@@ -23,6 +23,7 @@ from skillweave.core.results import wilson_interval, write_results
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
 from skillweave.dynamics.initiation import InitiationModel
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
+from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
 from skillweave.sweep import SweepBackend
 from skillweave.tasks.detour import DEMO_SEQUENCE, DetourEncoder, DetourEnv, demonstrate, make_library
@@ -38,6 +39,8 @@ class Config:
     n_demos: int = 5
     n_collect: int = 150  # collection episodes (design seeds)
     collect_epsilon: float = 0.5
+    model: str = "retrieval"  # outcome models: "retrieval" (nearest recorded activation) or "mlp"
+    retrieval_k: int = 1
     outcome_epochs: int = 150
     gse_epochs: int = 300
     eval_seeds: int = 100
@@ -82,8 +85,11 @@ def learn_models(cfg: Config) -> dict[str, Any]:
         DetourEnv(), lib, DetourEncoder(), seeds["collection"],
         ExplorationSchedule(epsilon=cfg.collect_epsilon, max_activations=8, sequences=(DEMO_SEQUENCE,)),
         max_steps_per_activation=20)
-    models = {}
+    models: dict[str, Any] = {}
     for n, acts in log.items():
+        if cfg.model == "retrieval":
+            models[n] = RetrievalModel(acts, n_phases=1, k=cfg.retrieval_k)
+            continue
         m = MLPOutcomeModel(StateSpec(2), OutcomeConfig(hidden=64, ensemble=2, n_mixtures=3,
                                                         epochs=cfg.outcome_epochs, seed=cfg.seed))
         m.fit(acts)
