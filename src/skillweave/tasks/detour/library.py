@@ -91,5 +91,6 @@ class Dock(Skill):
 
 
 def make_library() -> list[Skill]:
-    """The nine skills, in a fixed order (ties in Eq. 10 go to the first listed)."""
-    return [*(Move(n) for n in DIRECTIONS), Dock()]
+    """The nine skills, in a fixed order: ties in Eq. 10 go to the first listed, so the dock comes first (a
+    move that the models say may also pass through the goal ties with it at G = 1)."""
+    return [Dock(), *(Move(n) for n in DIRECTIONS)]
