@@ -201,8 +201,8 @@ class MCTSPlanner:
     """
 
     depth: int = 3
-    iterations: int = 8
-    leaves: int = 4
+    iterations: int = 3
+    leaves: int = 8
     particles: int = 4
     exploration: float = 0.3
     discount: float = 0.95

@@ -38,6 +38,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "§3.5.2 Tables 1-2, Fig 20: MP/DMP/CNN skills on a MuJoCo Panda gear insertion, composed",
         ),
         ExperimentEntry(
+            "sequence-planning",
+            "skillweave.experiments.sequence_planning",
+            "issue 21.1: beam search and MCTS over skill sequences vs greedy Eq. 10 on a detour task (greedy trap)",
+        ),
+        ExperimentEntry(
             "specifications",
             "skillweave.experiments.specifications",
             "ch. 4 Fig 28-31, Tables 3-5: specification model, editing, causal links, CP-SAT envelopes",

@@ -56,7 +56,7 @@ class Config:
 def make_config(quick: bool = False, seeds: int | None = None) -> Config:
     cfg = Config()
     if quick:
-        cfg = replace(cfg, n_collect=80, outcome_epochs=100, eval_seeds=30, depths=(1, 2, 3), quick=True)
+        cfg = replace(cfg, eval_seeds=30, depths=(1, 2, 3), quick=True)
     if seeds is not None:
         cfg = replace(cfg, eval_seeds=seeds)
     return cfg
@@ -98,13 +98,14 @@ def learn_models(cfg: Config) -> dict[str, Any]:
             "activations": {n: len(a) for n, a in log.items()}}
 
 
-def make_composer(models: dict[str, Any], cfg: Config, planner: Any = None, stall: bool = False) -> Composer:
+def make_composer(models: dict[str, Any], cfg: Config, planner: Any = None, stall: bool = False,
+                  lookahead: int = 1) -> Composer:
     lib = make_library()
     for s in lib:
         s.dynamics = models["outcome"][s.name]
     cc = ComposerConfig(horizon=1, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
                         max_steps_per_activation=20, no_applicable="stop",
-                        stall_cooldown=cfg.stall_cooldown if stall else None)
+                        stall_cooldown=cfg.stall_cooldown if stall else None, lookahead=lookahead)
     return Composer(lib, models["gse"], DetourEncoder(), cc, initiation=models["initiation"], planner=planner)
 
 
@@ -142,6 +143,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     for d in cfg.depths:
         per_depth["beam"][str(d)] = evaluate(make_composer(models, cfg, BeamPlanner(depth=d)), ev, gse)
         per_depth["mcts"][str(d)] = evaluate(make_composer(models, cfg, MCTSPlanner(depth=d)), ev, gse)
+    res["exhaustive_depth2"] = evaluate(make_composer(models, cfg, lookahead=2), ev, gse)
     res["planner_stall_cooldown"] = evaluate(make_composer(models, cfg, BeamPlanner(depth=cfg.planner_depth),
                                                            stall=True), ev, gse)
     durations["evaluate"] = time.perf_counter() - t0 - durations["learn"]
@@ -158,6 +160,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                  "nodes": {d: r["nodes_mean"] for d, r in per_depth["mcts"].items()},
                  "success_rate_per_depth": {d: r["success_rate"] for d, r in per_depth["mcts"].items()}},
         "per_depth": per_depth,
+        "exhaustive_depth2": res["exhaustive_depth2"],
         "wasted_activations": {"greedy": res["greedy"]["wasted_activations_mean"],
                                "greedy_stall_cooldown": res["greedy_stall_cooldown"]["wasted_activations_mean"],
                                "planner": head["wasted_activations_mean"],
