@@ -1,0 +1,108 @@
+"""Beam search and MCTS over skill sequences (compose/planning.py) on the detour task, where greedy Eq. 10
+walks into a pocket by construction: the GSE is learned from 5 demonstrations, outcome models and initiation
+sets from collect_activations rollouts (design seeds); evaluation on held-out seeds."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.compose.planning import BeamPlanner, MCTSPlanner, PlanResult
+from skillweave.core.validation import InvalidInputError
+from skillweave.experiments import sequence_planning as sp
+from skillweave.tasks.detour import DetourEncoder, DetourEnv
+
+EVAL = [20_000 + i for i in range(6)]
+WALL_TOP = 6.2
+
+
+@pytest.fixture(scope="module")
+def setup():
+    cfg = replace(sp.make_config(quick=True), eval_seeds=len(EVAL))
+    assert not set(EVAL) & {s for v in sp.design_seeds(cfg).values() for s in v}
+    return cfg, sp.learn_models(cfg)
+
+
+def _runs(models, cfg, planner=None):
+    out = []
+    for s in EVAL:
+        decs = []
+        tr = sp.make_composer(models, cfg, planner).run(DetourEnv(), seed=s, observer=lambda d, *_: decs.append(d))
+        out.append((tr, decs))
+    return out
+
+
+def test_planners_beat_greedy_on_the_detour(setup):
+    cfg, models = setup
+    greedy = _runs(models, cfg)
+    assert not any(t.success for t, _ in greedy)
+    # greedy heads east into the pocket and never gets above the wall
+    assert all(t.sequence[0] in ("E", "NE") for t, _ in greedy)
+    assert all(max(d.state[1] for d in t.decisions) < WALL_TOP for t, _ in greedy)
+    for planner in (BeamPlanner(depth=3), MCTSPlanner(depth=3)):
+        runs = _runs(models, cfg, planner)
+        assert all(t.success for t, _ in runs), [t.sequence for t, _ in runs]
+        for t, decs in runs:
+            first = decs[0]
+            # the regressive first step: Eq. 10 alone scores it below its own argmax
+            best_greedy = max(v for v in first.greedy_scores.values() if v is not None)
+            assert first.greedy_scores[first.chosen] < best_greedy - 0.05
+            assert first.plan.plan[0] == first.chosen and 2 <= len(first.plan.plan) <= 3
+            assert any(d.state[1] > WALL_TOP for d in t.decisions)  # went round, above the wall
+            assert t.n_activations <= 6
+
+
+def test_depth_one_is_eq10(setup):
+    cfg, models = setup
+    obs, _ = DetourEnv().reset(seed=EVAL[0])
+    plain = sp.make_composer(models, cfg).decide(obs, np.random.default_rng(3))
+    for planner in (BeamPlanner(depth=1), MCTSPlanner(depth=1)):
+        d = sp.make_composer(models, cfg, planner).decide(obs, np.random.default_rng(3))
+        assert d.chosen == plain.chosen
+        assert d.scores == pytest.approx({k: v for k, v in plain.scores.items()})
+        assert d.plan.nodes == sum(v is not None for v in plain.scores.values()) and d.plan.depth == 1
+        assert d.plan.calls == 0
+
+
+def test_node_counts_and_shapes(setup):
+    cfg, models = setup
+    obs, _ = DetourEnv().reset(seed=EVAL[1])
+    n_skills = 9
+    for depth in (2, 3):
+        d = sp.make_composer(models, cfg, BeamPlanner(depth=depth, width=5)).decide(obs, np.random.default_rng(0))
+        r = d.plan
+        assert isinstance(r, PlanResult) and r.depth == depth and r.calls == depth - 1
+        roots = sum(v is not None for v in d.greedy_scores.values())
+        assert roots < r.nodes <= roots + roots * n_skills + (depth - 2) * 5 * n_skills
+        assert set(r.scores) == {n for n, v in d.greedy_scores.items() if v is not None}
+        assert 1 <= len(r.plan) <= depth and r.value == pytest.approx(max(r.scores.values()))
+        m = sp.make_composer(models, cfg, MCTSPlanner(depth=depth, iterations=2, leaves=3)).decide(
+            obs, np.random.default_rng(0)).plan
+        assert m.calls <= 2 and roots < m.nodes <= roots + 2 * 3 * n_skills and m.depth <= depth
+        assert m.value == pytest.approx(max(m.scores.values()))
+    assert d.seconds < 1.0
+
+
+def test_planner_and_lookahead_do_not_mix(setup):
+    _, models = setup
+    lib = sp.make_library()
+    for s in lib:
+        s.dynamics = models["outcome"][s.name]
+    with pytest.raises(InvalidInputError, match="replaces ComposerConfig.lookahead"):
+        Composer(lib, models["gse"], DetourEncoder(), ComposerConfig(lookahead=2), planner=BeamPlanner())
+    with pytest.raises(ValueError):
+        BeamPlanner(depth=0)
+    with pytest.raises(ValueError):
+        MCTSPlanner(leaves=0)
+
+
+def test_stall_cooldown_is_measured(setup):
+    cfg, models = setup
+    a = sp.evaluate(sp.make_composer(models, cfg), EVAL[:3], models["gse"])
+    b = sp.evaluate(sp.make_composer(models, cfg, stall=True), EVAL[:3], models["gse"])
+    p = sp.evaluate(sp.make_composer(models, cfg, BeamPlanner(depth=3)), EVAL[:3], models["gse"])
+    assert a["wasted_activations_mean"] > 3 and b["wasted_activations_mean"] > 3  # the cooldown alone cannot escape
+    assert p["wasted_activations_mean"] < 1 and p["nodes_max"] > 9
