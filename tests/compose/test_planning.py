@@ -30,7 +30,8 @@ def _runs(models, cfg, planner=None):
     out = []
     for s in EVAL:
         decs = []
-        tr = sp.make_composer(models, cfg, planner).run(DetourEnv(), seed=s, observer=lambda d, *_: decs.append(d))
+        c = sp.make_composer(models, cfg, planner)
+        tr = c.run(DetourEnv(), seed=s, observer=lambda d, *_, out=decs: out.append(d))
         out.append((tr, decs))
     return out
 
@@ -91,7 +92,7 @@ def test_planner_and_lookahead_do_not_mix(setup):
     lib = sp.make_library()
     for s in lib:
         s.dynamics = models["outcome"][s.name]
-    with pytest.raises(InvalidInputError, match="replaces ComposerConfig.lookahead"):
+    with pytest.raises(InvalidInputError, match=r"replaces ComposerConfig\.lookahead"):
         Composer(lib, models["gse"], DetourEncoder(), ComposerConfig(lookahead=2), planner=BeamPlanner())
     with pytest.raises(ValueError):
         BeamPlanner(depth=0)

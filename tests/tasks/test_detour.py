@@ -36,7 +36,8 @@ def test_library_has_nine_skills_and_the_dock_needs_the_goal_near():
     lib = make_library()
     assert len(lib) == 9 and len({s.name for s in lib}) == 9
     dock = lib[0]
-    assert dock.name == "dock" and dock.can_start(GOAL + [0.0, 1.0]) and not dock.can_start(np.array([1.0, 3.0]))
+    assert dock.name == "dock" and dock.can_start(GOAL + np.array([0.0, 1.0]))
+    assert not dock.can_start(np.array([1.0, 3.0]))
     east = {s.name: s for s in lib}["E"]
     assert not east.can_start(np.array([4.15, 3.0])) and east.can_start(np.array([1.0, 3.0]))
 

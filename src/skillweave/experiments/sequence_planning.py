@@ -114,7 +114,7 @@ def evaluate(composer: Composer, seeds: list[int], scorer: Any) -> dict[str, Any
     ok, wasted, acts, ms, nodes = [], [], [], [], []
     for s in seeds:
         decs: list[Any] = []
-        tr = composer.run(DetourEnv(), seed=s, observer=lambda d, *_: decs.append(d))
+        tr = composer.run(DetourEnv(), seed=s, observer=lambda d, *_, out=decs: out.append(d))
         ok.append(bool(tr.success))
         wasted.append(wasted_activations(tr, scorer))
         acts.append(tr.n_activations)

@@ -13,6 +13,18 @@ from skillweave.tasks.detour.env import DetourEnv
 DEMO_SEQUENCE = ("N", "E", "E", "S", "dock")
 
 
+class _Tap:
+    """Env pass-through that records the planning state after every step."""
+
+    def __init__(self, env: DetourEnv, encoder: DetourEncoder, frames: list[np.ndarray]) -> None:
+        self.env, self.encoder, self.frames = env, encoder, frames
+
+    def step(self, action: np.ndarray) -> tuple:
+        r = self.env.step(action)
+        self.frames.append(self.encoder.encode(r[0]))
+        return r
+
+
 def demonstrate(seeds: list[int], skills: list[Skill], max_steps: int = 40) -> list[Episode]:
     """One demonstration per reset seed: frames ``observation.state`` after every step (and the start)."""
     by_name = {s.name: s for s in skills}
@@ -23,16 +35,10 @@ def demonstrate(seeds: list[int], skills: list[Skill], max_steps: int = 40) -> l
         obs, _ = env.reset(seed=int(seed))
         rng = np.random.default_rng(int(seed))
         frames = [enc.encode(obs)]
-
-        class _Tap:
-            def step(self, a):  # noqa: ANN001, ANN202 - a pass-through recording the states
-                r = env.step(a)
-                frames.append(enc.encode(r[0]))
-                return r
-
+        tap = _Tap(env, enc, frames)
         done = False
         for name in DEMO_SEQUENCE:
-            obs, _, done, _, info = run_activation(by_name[name], _Tap(), obs, rng, max_steps)
+            obs, _, done, _, _ = run_activation(by_name[name], tap, obs, rng, max_steps)
             if done:
                 break
         if not done:
