@@ -49,6 +49,7 @@ class Config:
     n_samples: int = 8
     max_activations: int = 15
     stall_cooldown: int = 2
+    timing_repeats: int = 10
     seed: int = 0
     quick: bool = False
 
@@ -129,6 +130,26 @@ def evaluate(composer: Composer, seeds: list[int], scorer: Any) -> dict[str, Any
             "nodes_max": int(np.max(nodes))}
 
 
+TIMING_STATES = ((1.0, 3.0), (1.0, 7.0), (5.0, 7.0), (9.0, 7.0), (4.1, 3.0))  # start, the detour, the pocket
+
+
+def time_decisions(models: dict[str, Any], cfg: Config, planner: Any, repeats: int) -> dict[str, float]:
+    """Decision time at fixed states (start, along the detour, in the pocket), ``repeats`` each after a warm-up:
+    the median and the minimum (the least disturbed by other load on a shared machine)."""
+    c = make_composer(models, cfg, planner)
+    rng = np.random.default_rng(cfg.seed)
+    ms, nodes = [], []
+    for st in TIMING_STATES:
+        obs = np.array(st)
+        c.decide(obs, rng)
+        for _ in range(repeats):
+            d = c.decide(obs, rng)
+            ms.append(1000.0 * d.seconds)
+            nodes.append(d.plan.nodes if d.plan is not None else 0)
+    return {"median_ms": float(np.median(ms)), "min_ms": float(np.min(ms)), "p95_ms": float(np.percentile(ms, 95)),
+            "nodes_mean": float(np.mean(nodes))}
+
+
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -147,19 +168,28 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     res["planner_stall_cooldown"] = evaluate(make_composer(models, cfg, BeamPlanner(depth=cfg.planner_depth),
                                                            stall=True), ev, gse)
     durations["evaluate"] = time.perf_counter() - t0 - durations["learn"]
+    t1 = time.perf_counter()
+    timing = {k: {str(d): time_decisions(models, cfg, cls(depth=d), cfg.timing_repeats) for d in cfg.depths}
+              for k, cls in (("beam", BeamPlanner), ("mcts", MCTSPlanner))}
+    durations["timing"] = time.perf_counter() - t1
     head = per_depth["beam"][str(cfg.planner_depth)]
     results = {
         "task": "detour (tasks/detour): 9 skills (8 compass moves + dock); a pocket on the straight line",
         "greedy": res["greedy"],
         "planner": {**head, "kind": "beam", "depth": cfg.planner_depth,
-                    "decision_ms": {d: r["decision_ms_median"] for d, r in per_depth["beam"].items()},
+                    "decision_ms": {d: r["median_ms"] for d, r in timing["beam"].items()},
+                    "decision_ms_in_episodes": {d: r["decision_ms_median"] for d, r in per_depth["beam"].items()},
                     "nodes": {d: r["nodes_mean"] for d, r in per_depth["beam"].items()},
                     "success_rate_per_depth": {d: r["success_rate"] for d, r in per_depth["beam"].items()}},
         "mcts": {**per_depth["mcts"][str(cfg.planner_depth)], "depth": cfg.planner_depth,
-                 "decision_ms": {d: r["decision_ms_median"] for d, r in per_depth["mcts"].items()},
+                 "decision_ms": {d: r["median_ms"] for d, r in timing["mcts"].items()},
+                 "decision_ms_in_episodes": {d: r["decision_ms_median"] for d, r in per_depth["mcts"].items()},
                  "nodes": {d: r["nodes_mean"] for d, r in per_depth["mcts"].items()},
                  "success_rate_per_depth": {d: r["success_rate"] for d, r in per_depth["mcts"].items()}},
         "per_depth": per_depth,
+        "timing": {**timing, "states": [list(t) for t in TIMING_STATES], "repeats": cfg.timing_repeats,
+                   "threads": 1, "note": "wall clock of Composer.decide on a shared machine; min_ms is the least "
+                                         "disturbed by other load"},
         "exhaustive_depth2": res["exhaustive_depth2"],
         "wasted_activations": {"greedy": res["greedy"]["wasted_activations_mean"],
                                "greedy_stall_cooldown": res["greedy_stall_cooldown"]["wasted_activations_mean"],
@@ -194,11 +224,11 @@ def _plot(r: dict[str, Any], path: Path) -> None:
     a.set_xlabel(f"success rate on {r['greedy']['n']} held-out seeds (95% Wilson)")
     a.set_title("detour task: success per selection rule")
     for k, c in (("beam", "tab:blue"), ("mcts", "tab:orange")):
-        ds = sorted(r["per_depth"][k], key=int)
-        b.plot([int(d) for d in ds], [r["per_depth"][k][d]["decision_ms_median"] for d in ds], "o-", color=c,
-               label=f"{k} (median)")
-        b.plot([int(d) for d in ds], [r["per_depth"][k][d]["decision_ms_p95"] for d in ds], "--", color=c, alpha=0.5,
-               label=f"{k} (p95)")
+        ds = sorted(r["timing"][k], key=int)
+        b.plot([int(d) for d in ds], [r["timing"][k][d]["median_ms"] for d in ds], "o-", color=c, label=f"{k} (median)")
+        b.plot([int(d) for d in ds], [r["timing"][k][d]["min_ms"] for d in ds], "--", color=c, alpha=0.5,
+               label=f"{k} (min)")
+    b.set_xticks([int(d) for d in ds])
     b.axhline(50, color="tab:red", linestyle=":", label="target 50 ms")
     b.set_xlabel("depth (skills)")
     b.set_ylabel("decision time [ms]")
@@ -215,11 +245,13 @@ def _print(r: dict[str, Any]) -> None:
     from rich.table import Table
 
     t = Table(title="sequence planning on the detour task (held-out seeds)")
-    for c in ("method", "success", "95% CI", "wasted / ep", "ms / decision", "nodes"):
+    for c in ("method", "success", "95% CI", "wasted / ep", "ms / decision (fixed states)", "nodes"):
         t.add_column(c)
     rows = [("greedy", r["greedy"]), ("greedy + cooldown", r["stall_cooldown"]["greedy"])]
     rows += [(f"{k} depth {d}", v) for k in ("beam", "mcts") for d, v in r["per_depth"][k].items()]
     for n, v in rows:
+        k, _, d = n.partition(" depth ")
+        ms = r["timing"][k][d]["median_ms"] if d else v["decision_ms_median"]
         t.add_row(n, f"{v['success_rate']:.2f}", f"{v['wilson_95'][0]:.2f}-{v['wilson_95'][1]:.2f}",
-                  f"{v['wasted_activations_mean']:.2f}", f"{v['decision_ms_median']:.1f}", f"{v['nodes_mean']:.0f}")
+                  f"{v['wasted_activations_mean']:.2f}", f"{ms:.1f}", f"{v['nodes_mean']:.0f}")
     Console().print(t)
