@@ -50,6 +50,7 @@ class Config:
     max_activations: int = 15
     stall_cooldown: int = 2
     timing_repeats: int = 10
+    cooldown_sweep: tuple[int, ...] = (1, 4, 8)
     seed: int = 0
     quick: bool = False
 
@@ -164,6 +165,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     for d in cfg.depths:
         per_depth["beam"][str(d)] = evaluate(make_composer(models, cfg, BeamPlanner(depth=d)), ev, gse)
         per_depth["mcts"][str(d)] = evaluate(make_composer(models, cfg, MCTSPlanner(depth=d)), ev, gse)
+    sweep = {str(k): evaluate(make_composer(models, replace(cfg, stall_cooldown=k), stall=True), ev, gse)
+             for k in cfg.cooldown_sweep}
     res["exhaustive_depth2"] = evaluate(make_composer(models, cfg, lookahead=2), ev, gse)
     res["planner_stall_cooldown"] = evaluate(make_composer(models, cfg, BeamPlanner(depth=cfg.planner_depth),
                                                            stall=True), ev, gse)
@@ -197,7 +200,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                                "planner_stall_cooldown": res["planner_stall_cooldown"]["wasted_activations_mean"],
                                "unit": "mean per episode; activations that did not raise the learned G"},
         "stall_cooldown": {"cooldown": cfg.stall_cooldown, "greedy": res["greedy_stall_cooldown"],
-                           "planner": res["planner_stall_cooldown"]},
+                           "planner": res["planner_stall_cooldown"],
+                           "greedy_sweep": {k: {q: v[q] for q in ("success_rate", "wasted_activations_mean",
+                                                                   "activations_mean")} for k, v in sweep.items()}},
         "seeds": {"design": design_seeds(cfg), "evaluation": ev},
         "training": {"activations_per_skill": models["activations"]},
     }
