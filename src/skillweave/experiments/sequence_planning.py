@@ -134,10 +134,11 @@ def evaluate(composer: Composer, seeds: list[int], scorer: Any) -> dict[str, Any
 TIMING_STATES = ((1.0, 3.0), (1.0, 7.0), (5.0, 7.0), (9.0, 7.0), (4.1, 3.0))  # start, the detour, the pocket
 
 
-def time_decisions(models: dict[str, Any], cfg: Config, planner: Any, repeats: int) -> dict[str, float]:
+def time_decisions(models: dict[str, Any], cfg: Config, planner: Any, repeats: int,
+                   lookahead: int = 1) -> dict[str, float]:
     """Decision time at fixed states (start, along the detour, in the pocket), ``repeats`` each after a warm-up:
     the median and the minimum (the least disturbed by other load on a shared machine)."""
-    c = make_composer(models, cfg, planner)
+    c = make_composer(models, cfg, planner, lookahead=lookahead)
     rng = np.random.default_rng(cfg.seed)
     ms, nodes = [], []
     for st in TIMING_STATES:
@@ -174,6 +175,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     t1 = time.perf_counter()
     timing = {k: {str(d): time_decisions(models, cfg, cls(depth=d), cfg.timing_repeats) for d in cfg.depths}
               for k, cls in (("beam", BeamPlanner), ("mcts", MCTSPlanner))}
+    # the composer's exhaustive lookahead (every skill, lookahead_samples each, at every level) for scale
+    timing["exhaustive"] = {str(d): time_decisions(models, cfg, None, 2, lookahead=d) for d in (2, 3)}
     durations["timing"] = time.perf_counter() - t1
     head = per_depth["beam"][str(cfg.planner_depth)]
     results = {
