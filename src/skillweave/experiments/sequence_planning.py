@@ -51,6 +51,7 @@ class Config:
     stall_cooldown: int = 2
     timing_repeats: int = 10
     cooldown_sweep: tuple[int, ...] = (1, 4, 8)
+    exhaustive_depths: tuple[int, ...] = (2, 3)  # ComposerConfig.lookahead timed for scale
     seed: int = 0
     quick: bool = False
 
@@ -176,7 +177,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     timing = {k: {str(d): time_decisions(models, cfg, cls(depth=d), cfg.timing_repeats) for d in cfg.depths}
               for k, cls in (("beam", BeamPlanner), ("mcts", MCTSPlanner))}
     # the composer's exhaustive lookahead (every skill, lookahead_samples each, at every level) for scale
-    timing["exhaustive"] = {str(d): time_decisions(models, cfg, None, 2, lookahead=d) for d in (2, 3)}
+    timing["exhaustive"] = {str(d): time_decisions(models, cfg, None, 2, lookahead=d) for d in cfg.exhaustive_depths}
     durations["timing"] = time.perf_counter() - t1
     head = per_depth["beam"][str(cfg.planner_depth)]
     results = {
