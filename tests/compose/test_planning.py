@@ -107,3 +107,74 @@ def test_stall_cooldown_is_measured(setup):
     p = sp.evaluate(sp.make_composer(models, cfg, BeamPlanner(depth=3)), EVAL[:3], models["gse"])
     assert a["wasted_activations_mean"] > 3 and b["wasted_activations_mean"] > 3  # the cooldown alone cannot escape
     assert p["wasted_activations_mean"] < 1 and p["nodes_max"] > 9
+
+
+# -- exactness on a deterministic toy: a complete search equals the composer's exhaustive lookahead --------
+
+
+class _Shift:
+    """Deterministic outcome model: the activation moves the state by ``a`` (clipped to [0, 9])."""
+
+    def __init__(self, a: float) -> None:
+        self.a = a
+
+    def _end(self, states):
+        return np.clip(np.asarray(states, float) + self.a, 0, 9)
+
+    def sample_outcome(self, states, n, rng):
+        from skillweave.core.interfaces import OutcomeSample
+
+        e = np.repeat(self._end(states)[:, None], n, 1)
+        return OutcomeSample(e, np.zeros(e.shape[:2], int), np.ones(e.shape[:2]))
+
+    def sample(self, states, n_steps, n_samples, rng):
+        e = self._end(states)
+        return np.broadcast_to(e[:, None, None], (len(e), n_samples, n_steps, e.shape[1])).copy()
+
+
+class _Bumpy:
+    table = np.array([0.0, 0.1, 0.45, 0.5, 0.05, 0.2, 0.3, 0.7, 0.8, 1.0])
+
+    def score(self, states):
+        return self.table[np.clip(np.rint(np.asarray(states)[:, 0]), 0, 9).astype(int)]
+
+
+def _toy(planner=None, lookahead=1):
+    import gymnasium as gym
+
+    from skillweave.core import IdentityEncoder, Skill
+
+    class Jump(Skill):
+        def __init__(self, name, a):
+            super().__init__(name, gym.spaces.Box(0, 9, (1,)), gym.spaces.Box(-9, 9, (1,)), _Shift(a))
+
+        def observe(self, s):
+            return np.asarray(s, np.float32)
+
+        def act(self, o):
+            return np.array([0.0], np.float32)
+
+        def can_start(self, s):
+            return True
+
+        def termination(self, s):
+            return 1.0
+
+    lib = [Jump(n, a) for n, a in (("up3", 3), ("up1", 1), ("down1", -1), ("up2", 2))]
+    return Composer(lib, _Bumpy(), IdentityEncoder(),
+                    ComposerConfig(horizon=1, n_samples=2, lookahead=lookahead, lookahead_samples=1), planner=planner)
+
+
+@pytest.mark.parametrize("start", [0.0, 1.0, 4.0])
+def test_complete_search_equals_the_exhaustive_lookahead(start):
+    obs = np.array([start])
+    ref = _toy(lookahead=3).decide(obs, np.random.default_rng(0))
+    beam = _toy(BeamPlanner(depth=3, width=64, discount=1.0, allow_repeat=False, particles=2))
+    mcts = _toy(MCTSPlanner(depth=3, iterations=50, leaves=4, discount=1.0, allow_repeat=False, particles=2))
+    for c in (beam, mcts):
+        d = c.decide(obs, np.random.default_rng(0))
+        assert d.scores == pytest.approx(ref.scores) and d.chosen == ref.chosen
+        assert d.plan.nodes == 4 + 4 * 3 + 4 * 3 * 3  # every sequence without an immediate repeat
+    if start == 0.0:  # up3, up2, up3: 0 → 3 → 5 → 8, G = 0.8 (up2 twice in a row is not allowed here)
+        assert ref.chosen == "up3" and ref.scores["up3"] == pytest.approx(0.8)
+        assert beam.decide(obs, np.random.default_rng(0)).plan.plan == ["up3", "up2", "up3"]
