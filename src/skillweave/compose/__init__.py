@@ -7,15 +7,19 @@ from skillweave.compose.composer import (
     NoApplicableSkillError,
     run_activation,
 )
+from skillweave.compose.planning import BeamPlanner, MCTSPlanner, PlanResult
 from skillweave.compose.trace import DecisionRecord, Outcome, Trace, plot_trace
 
 __all__ = [
+    "BeamPlanner",
     "Composer",
     "ComposerConfig",
     "Decision",
     "DecisionRecord",
+    "MCTSPlanner",
     "NoApplicableSkillError",
     "Outcome",
+    "PlanResult",
     "Trace",
     "plot_trace",
     "run_activation",
