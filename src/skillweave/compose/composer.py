@@ -21,7 +21,9 @@ then scored by those consequences.
 
 from __future__ import annotations
 
+import abc
 import logging
+import sys
 import time
 from collections import defaultdict
 from collections.abc import Callable, Sequence
@@ -192,7 +194,10 @@ class Composer:
     ) -> Decision:
         """Score every applicable skill's n-step future and pick the argmax (Eq. 10, or its lookahead)."""
         t0 = time.perf_counter()
-        with inference_threads(self.config.inference_threads):
+        if _threads_differ(self.config.inference_threads):
+            with inference_threads(self.config.inference_threads):
+                dec = self._decide(observation, rng, exclude)
+        else:
             dec = self._decide(observation, rng, exclude)
         dec.seconds = time.perf_counter() - t0
         return dec
@@ -220,11 +225,13 @@ class Composer:
             names = list(predicted)
             finals = np.concatenate([predicted[n][:, -1, :] for n in names], axis=0)
             raw = np.asarray(self.scorer.score(finals), dtype=np.float64).reshape(len(names), cfg.n_samples)
-            for n, row in zip(names, raw):
-                if not np.isfinite(row).all():
+            finite = np.isfinite(raw).all(axis=1).tolist()
+            means = raw[:, 0].tolist() if cfg.n_samples == 1 else None  # the mean of one value is that value
+            for i, (n, row) in enumerate(zip(names, raw)):
+                if not finite[i]:
                     errors[n] = "goal scorer returned NaN for its predicted states"
                     continue
-                scores[n] = float(row.mean())
+                scores[n] = means[i] if means is not None else float(row.mean())
         failure = self._failure(active, state)
         greedy: dict[str, float | None] = {}
         if cfg.lookahead > 1 and predicted:
@@ -300,7 +307,7 @@ class Composer:
         groups: dict[Any, list[Skill]] = defaultdict(list)
         for s in skills:
             many = getattr(type(s.dynamics), "sample_outcome_many", None)
-            if many is not None and isinstance(s.dynamics, BatchableDynamics):
+            if many is not None and _is_batchable(s.dynamics):
                 groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
             else:
                 groups[id(s)].append(s)
@@ -330,7 +337,7 @@ class Composer:
         groups: dict[Any, list[Skill]] = defaultdict(list)
         singles: list[Skill] = []
         for s in active:
-            if isinstance(s.dynamics, BatchableDynamics):
+            if _is_batchable(s.dynamics):
                 groups[(type(s.dynamics), s.dynamics.batch_key)].append(s)
             else:
                 singles.append(s)
@@ -411,13 +418,14 @@ class Composer:
             for k in range(cfg.max_activations):
                 exclude = {n for n, c in cooldown.items() if c > 0}
                 dec = self.decide(obs, rng, exclude)
+                mean, std = _end_stats(dec.predicted)
                 record = DecisionRecord(
                     index=k,
                     state=dec.state.tolist(),
                     applicable=dec.applicable,
                     scores=dec.scores,
-                    predicted={n: p[:, -1, :].mean(axis=0).tolist() for n, p in dec.predicted.items()},
-                    predicted_std={n: p[:, -1, :].std(axis=0).tolist() for n, p in dec.predicted.items()},
+                    predicted=mean,
+                    predicted_std=std,
                     chosen=dec.chosen,
                     errors=dec.errors,
                     greedy_scores=dec.greedy_scores,
@@ -492,6 +500,48 @@ class Composer:
             raise
 
 
+def _end_stats(predicted: dict[str, np.ndarray]) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """Per skill, the mean and spread of its predicted end states (what a DecisionRecord keeps). With one
+    sample the mean is that sample and the spread 0.0 exactly (the predictions are finite), as NumPy gives."""
+    mean: dict[str, list[float]] = {}
+    std: dict[str, list[float]] = {}
+    for n, p in predicted.items():
+        end = p[:, -1, :]
+        if end.shape[0] == 1:
+            mean[n] = end[0].tolist()
+            std[n] = [0.0] * end.shape[1]
+        else:
+            mean[n] = end.mean(axis=0).tolist()
+            std[n] = end.std(axis=0).tolist()
+    return mean, std
+
+
+_BATCHABLE_ATTRS: tuple[str, ...] | None = None
+
+
+def _is_batchable(dyn: Any) -> bool:
+    """``isinstance(dyn, BatchableDynamics)`` (a runtime protocol) without typing's per-call attribute scan:
+    the same rule, every protocol member present and its callables not None, on a member list read once."""
+    global _BATCHABLE_ATTRS
+    if _BATCHABLE_ATTRS is None:
+        from typing import _get_protocol_attrs  # type: ignore[attr-defined]
+
+        _BATCHABLE_ATTRS = tuple(sorted(_get_protocol_attrs(BatchableDynamics)))
+    if all(hasattr(dyn, attr) and (not callable(getattr(BatchableDynamics, attr, None))
+                                   or getattr(dyn, attr) is not None) for attr in _BATCHABLE_ATTRS):
+        return True
+    # What typing's check does next: ABCMeta's (cached) nominal and registered-subclass check.
+    return bool(abc.ABCMeta.__instancecheck__(BatchableDynamics, dyn))
+
+
+def _threads_differ(n: int | None) -> bool:
+    """Whether :class:`inference_threads` would change anything: torch imported with another count."""
+    if n is None:
+        return False
+    torch = sys.modules.get("torch")
+    return torch is not None and torch.get_num_threads() != n
+
+
 class inference_threads:
     """Within the block torch (if imported) uses ``n`` threads; ``None`` leaves them as they are. (NumPy's
     small matmuls in the models run single-threaded anyway.)"""
@@ -534,6 +584,14 @@ def run_activation(
     total = 0.0
     terminated = truncated = False
     info: dict[str, Any] = {}
+    # A skill that keeps the base result() reports its status in ``_status``: read it without building a
+    # SkillResult (a dict copy) every tick; one that overrides result() (a shield) is asked each time.
+    if type(skill).result is Skill.result:
+        def status() -> SkillStatus:
+            return skill._status
+    else:
+        def status() -> SkillStatus:
+            return skill.result().status
     for _ in range(max_steps):
         try:
             action = skill.step(obs)
@@ -546,7 +604,7 @@ def run_activation(
             skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
             raise
         total += float(r)
-        if skill.result().status is not SkillStatus.RUNNING:
+        if status() is not SkillStatus.RUNNING:
             break
         if terminated or truncated:
             # Success only on a truthy info["success"]; an episode that ends without it is not a success.

@@ -9,6 +9,7 @@ maps the shared world state S* (whatever the environment returns) into the skill
 from __future__ import annotations
 
 import enum
+import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any
@@ -105,7 +106,7 @@ class Skill(ABC):
     def step(self, shared_state: Any) -> Any:
         """One control tick: observe, check spaces, act, and return the environment action."""
         obs = self.observe(shared_state)
-        if not self.observation_space.contains(_as_space_sample(obs, self.observation_space)):
+        if not _in_space(obs, self.observation_space):
             raise SkillSpaceError(
                 f"skill {self.name!r}: observe() returned a value outside its observation_space "
                 f"{self.observation_space} (got {_describe(obs)}); fix observe() or the declared space"
@@ -113,7 +114,7 @@ class Skill(ABC):
         action = self.act(obs)
         if _has_non_finite(action):
             raise FloatingPointError(f"skill {self.name!r} produced a non-finite (NaN or inf) action")
-        if not self.action_space.contains(_as_space_sample(action, self.action_space)):
+        if not _in_space(action, self.action_space):
             raise SkillSpaceError(
                 f"skill {self.name!r}: act() returned {_describe(action)} outside its action_space "
                 f"{self.action_space}"
@@ -124,7 +125,7 @@ class Skill(ABC):
     def pterm(self, shared_state: Any) -> float:
         """Termination probability, validated to lie in [0, 1]."""
         p = float(self.termination(shared_state))
-        if not 0.0 <= p <= 1.0 or np.isnan(p):
+        if not 0.0 <= p <= 1.0:  # NaN fails the comparison too
             raise ValueError(f"skill {self.name!r}: termination() must be a probability, got {p}")
         return p
 
@@ -154,8 +155,38 @@ def _as_space_sample(x: Any, space: gym.Space) -> Any:
     return x
 
 
+_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
+_Box, _Discrete = gym.spaces.Box, gym.spaces.Discrete
+_INT64 = np.dtype(np.int64)
+
+
+def _in_space(x: Any, space: gym.Space) -> bool:
+    """``space.contains(_as_space_sample(x, space))``, with fast paths that give the same answer for the
+    common cases: a Python/NumPy integer in an int64 ``Discrete``, an array of the right shape in a ``Box``
+    (exactly those classes: a subclass may override ``contains``). Anything else takes the general path,
+    so the same values pass, fail, or raise as before."""
+    t = type(space)
+    if t is _Discrete and space.dtype == _INT64:
+        tx = type(x)
+        if (tx is int and _INT64_MIN <= x <= _INT64_MAX) or tx is np.int64:
+            start = int(space.start)
+            return start <= int(x) < start + int(space.n)
+    elif t is _Box:
+        arr = np.asarray(x)
+        if arr.shape == space.shape:
+            arr = arr.astype(space.dtype, copy=False)
+            # Box.contains: can_cast(dtype, dtype) holds; the shape matches; then the bounds, NaN failing them.
+            return bool((arr >= space.low).all() and (arr <= space.high).all())
+    return bool(space.contains(_as_space_sample(x, space)))
+
+
 def _has_non_finite(x: Any) -> bool:
     # +-inf is as unusable as NaN: a Box with infinite bounds would accept it and the simulator blow up.
+    tx = type(x)
+    if tx is int and _INT64_MIN <= x <= _INT64_MAX:  # converts to a finite float (huge ints raise below)
+        return False
+    if tx is float:
+        return not math.isfinite(x)
     try:
         arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError):

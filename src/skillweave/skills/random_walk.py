@@ -60,6 +60,8 @@ class RandomWalkDynamics:
         """array (B, 1) -> array (B, n_samples, n_steps, 1) of predicted states."""
         states = np.asarray(states, dtype=np.float64)
         B = states.shape[0]
+        if B * n_samples == 1 and states.shape == (1, 1):
+            return self._sample_one(float(states[0, 0]), n_steps, rng)
         pos = np.repeat(states[:, None, 0], n_samples, axis=1)
         alive = np.ones((B, n_samples), dtype=bool)
         goal = self.n_states + 1
@@ -80,6 +82,38 @@ class RandomWalkDynamics:
             fake = rng.integers(1, goal + 1, size=(B, n_samples)).astype(np.float64)
             out[:, :, -1, 0] = np.where(wrong, fake, out[:, :, -1, 0])
         return out
+
+    def _sample_one(self, pos: float, n_steps: int, rng: np.random.Generator) -> np.ndarray:
+        """:meth:`sample` for one state and one sample with Python floats: the same draws from ``rng`` in
+        the same order, so the same predictions bit for bit (tests/skills/test_random_walk_fast.py checks it
+        against the array loop), without the per-step NumPy calls on (1, 1) arrays."""
+        goal = float(self.n_states + 1)
+        cp = self.continue_prob
+        out = [0.0] * n_steps
+        alive = True
+        if self.direction == "random":
+            for t in range(n_steps):
+                # rng.choice([-1.0, 1.0]) draws its index with rng.integers(0, 2): the same stream.
+                move = 1.0 if rng.integers(0, 2) else -1.0
+                if alive and pos < goal:
+                    pos = min(max(pos + move, 1.0), goal)
+                out[t] = pos
+                u = rng.random()  # drawn every step, alive or not, as the array loop does
+                alive = alive and u < cp
+        else:
+            move = 1.0 if self.direction == "right" else -1.0
+            us = rng.random(n_steps).tolist()  # n_steps draws of one value each: the same stream
+            for t in range(n_steps):
+                if alive and pos < goal:
+                    pos = min(max(pos + move, 1.0), goal)
+                out[t] = pos
+                alive = alive and us[t] < cp
+        if self.noise > 0:
+            wrong = rng.random() < self.noise
+            fake = float(rng.integers(1, int(goal) + 1))
+            if wrong:
+                out[-1] = fake
+        return np.array(out, dtype=np.float64).reshape(1, 1, n_steps, 1)
 
 
 class RandomWalkSkill(Skill):
