@@ -94,3 +94,20 @@ def test_end_stats_match_numpy() -> None:
         for n, p in pred.items():
             assert mean[n] == p[:, -1, :].mean(axis=0).tolist()
             assert std[n] == p[:, -1, :].std(axis=0).tolist()
+
+
+def test_smdp_greedy_matches_numpy_rule() -> None:
+    from skillweave.compose.baselines import SMDPQLearner
+    from skillweave.skills.random_walk import make_thesis_skills
+
+    learner = SMDPQLearner(6, make_thesis_skills(4))
+    table = np.random.default_rng(0).integers(-3, 1, size=(6, 5)).astype(float)  # many ties
+    table[2] += 1e-13  # ties within the 1e-12 tolerance
+    learner.q = table
+    a, b = np.random.default_rng(1), np.random.default_rng(1)
+    for k in range(500):
+        s = k % 6
+        row = table[s]
+        want = int(b.choice(np.flatnonzero(row >= row.max() - 1e-12)))
+        assert learner._greedy(s, a) == want
+    assert a.random() == b.random()

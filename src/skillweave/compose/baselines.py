@@ -71,9 +71,14 @@ class SMDPQLearner:
         self.q = np.zeros((n_obs, len(self.skills)))
 
     def _greedy(self, s: int, rng: np.random.Generator) -> int:
-        row = self.q[s]
-        best = np.flatnonzero(row >= row.max() - 1e-12)
-        return int(rng.choice(best))
+        row = self.q[s].tolist()
+        if any(v != v for v in row):  # NaN: NumPy's rules (max is NaN, nothing ties, choice raises)
+            arr = self.q[s]
+            return int(rng.choice(np.flatnonzero(arr >= arr.max() - 1e-12)))
+        # The same ties in Python floats; rng.choice(best) draws its index as rng.integers(0, len(best)).
+        threshold = max(row) - 1e-12
+        best = [i for i, v in enumerate(row) if v >= threshold]
+        return best[int(rng.integers(0, len(best)))]
 
     def train_episode(self, env: gym.Env, seed: int) -> EpisodeStats:
         """One ε-greedy training episode with SMDP updates."""

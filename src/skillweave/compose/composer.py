@@ -586,12 +586,8 @@ def run_activation(
     info: dict[str, Any] = {}
     # A skill that keeps the base result() reports its status in ``_status``: read it without building a
     # SkillResult (a dict copy) every tick; one that overrides result() (a shield) is asked each time.
-    if type(skill).result is Skill.result:
-        def status() -> SkillStatus:
-            return skill._status
-    else:
-        def status() -> SkillStatus:
-            return skill.result().status
+    base_result = type(skill).result is Skill.result
+    running = SkillStatus.RUNNING
     for _ in range(max_steps):
         try:
             action = skill.step(obs)
@@ -604,7 +600,7 @@ def run_activation(
             skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
             raise
         total += float(r)
-        if status() is not SkillStatus.RUNNING:
+        if (skill._status if base_result else skill.result().status) is not running:
             break
         if terminated or truncated:
             # Success only on a truthy info["success"]; an episode that ends without it is not a success.

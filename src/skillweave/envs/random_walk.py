@@ -52,13 +52,14 @@ class RandomWalkEnv(gym.Env):
         if a not in (0, 1):
             raise ValueError(f"random walk actions are 0 (left) or 1 (right), got {action!r}")
         self._t += 1
-        self.state += 1 if a == 1 else -1
-        if self.state < 1 and not self.left_terminal:
-            self.state = 1
-        terminated = self.state in (0, self.goal)
-        success = self.state == self.goal
+        state = self.state + (1 if a == 1 else -1)
+        if state < 1 and not self.left_terminal:
+            state = 1
+        self.state = state
+        success = state == self.n_states + 1  # the goal
+        terminated = success or state == 0
         truncated = not terminated and self._t >= self.max_episode_steps
-        return self.state, float(success), terminated, truncated, {"success": success}
+        return state, float(success), terminated, truncated, {"success": success}
 
     def render(self) -> str:
         cells = ["G" if i == self.goal else ("@" if i == self.state else ".") for i in range(self.n_states + 2)]
