@@ -272,13 +272,16 @@ class GearAssemblyEnv(gym.Env):
         self.gear_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == self.gear_body}
         self.pad_geoms = {m.geom(f"gripper0_finger{i}_pad_collision").id for i in (1, 2)}
         self.finger_geoms = self.pad_geoms | {m.geom(f"gripper0_finger{i}_collision").id for i in (1, 2)}
+        self._finger1_geoms = {m.geom("gripper0_finger1_pad_collision").id, m.geom("gripper0_finger1_collision").id}
         self.robot_geoms = {
             g for g in range(m.ngeom)
             if m.body(m.geom_bodyid[g]).name.startswith(("robot0_", "gripper0_"))
             and m.geom_contype[g] + m.geom_conaffinity[g] > 0
         }
         self.static_geoms = {m.geom(n).id for n in ("table_collision", "plate", "peg", "peg_tip")}
-        self._renderer: mujoco.Renderer | None = None
+        # One renderer (GL context) per image size: a 128-px render() between 64-px observations reuses
+        # both contexts instead of closing one and creating the other each time.
+        self._renderers: dict[int, mujoco.Renderer] = {}
         self._scene_opt = mujoco.MjvOption()
         self._scene_opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # robot drawn from its collision meshes (group 0)
         self._scene_opt.sitegroup[:] = 0
@@ -315,9 +318,9 @@ class GearAssemblyEnv(gym.Env):
 
     def fingers_touching_gear(self) -> tuple[bool, bool]:
         """Whether finger 1 / finger 2 are in contact with the gear."""
-        m, d = self.model, self.data
+        d = self.data
         touch = [False, False]
-        f1 = {m.geom("gripper0_finger1_pad_collision").id, m.geom("gripper0_finger1_collision").id}
+        f1 = self._finger1_geoms
         for c in d.contact[: d.ncon]:
             pair = {c.geom1, c.geom2}
             if pair & self.gear_geoms:
@@ -433,20 +436,19 @@ class GearAssemblyEnv(gym.Env):
     def render_camera(self, camera: str, size: int | None = None) -> np.ndarray:
         """array, shape (size, size, 3) uint8: an RGB frame from ``camera``."""
         n = size or self.config.image_size
-        if self._renderer is None or self._renderer.height != n:
-            if self._renderer is not None:
-                self._renderer.close()
-            self._renderer = mujoco.Renderer(self.model, n, n)
-        self._renderer.update_scene(self.data, camera=camera, scene_option=self._scene_opt)
-        return self._renderer.render().copy()
+        renderer = self._renderers.get(n)
+        if renderer is None:
+            renderer = self._renderers[n] = mujoco.Renderer(self.model, n, n)
+        renderer.update_scene(self.data, camera=camera, scene_option=self._scene_opt)
+        return renderer.render()  # a new array each call
 
     def render(self):
         return self.render_camera("head", 128)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers = {}
 
     def __deepcopy__(self, memo):  # renderers hold GL contexts; copies get their own
         new = type(self)(copy.deepcopy(self.config), self.render_mode)
