@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench bench-all clean
 
 install: $(STAMP)
 
@@ -40,6 +40,10 @@ lint: install
 bench: install
 	$(BIN)/python benchmarks/bench_composer.py --json outputs/bench/composer.json
 	$(BIN)/python benchmarks/bench_lfii.py --json outputs/bench/lfii.json
+
+# Issue 22's targets against the commit this branch started from, measured in one run (see docs/performance.md).
+bench-all: install
+	$(BIN)/python benchmarks/bench_all.py --json outputs/bench/all.json $(BENCH_ALL_ARGS)
 
 clean:
 	rm -rf $(VENV) outputs .pytest_cache

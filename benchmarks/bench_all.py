@@ -37,6 +37,7 @@ import hashlib
 import json
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -212,10 +213,19 @@ def baseline_tree(ref: str, dest: Path) -> str:
     return commit
 
 
-def run_worker(target: str, tree: Path, args: argparse.Namespace) -> dict[str, Any]:
+def candidate_tree(dest: Path) -> None:
+    """A copy of the working tree's code as it is now, so edits made while the benchmark runs do not leak
+    into later repetitions."""
+    for name in ("src", "tests", "benchmarks"):
+        shutil.copytree(ROOT / name, dest / name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    for name in ("pyproject.toml", "Makefile"):
+        shutil.copy2(ROOT / name, dest / name)
+
+
+def run_worker(target: str, tree: Path, args: argparse.Namespace, worker: Path) -> dict[str, Any]:
     env = os.environ.copy()
     env.update(PYTHONPATH=str(tree / "src"), OMP_NUM_THREADS="1", MUJOCO_GL=env.get("MUJOCO_GL", "egl"))
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", target,
+    cmd = [sys.executable, str(worker), "--worker", target,
            "--decisions", str(args.decisions), "--gse-epochs", str(args.gse_epochs),
            "--gse-frames", str(args.gse_frames), "--gear-steps", str(args.gear_steps),
            "--threads", str(args.threads)] + (["--rw-full"] if args.rw_full else [])
@@ -258,20 +268,25 @@ def main() -> int:
     reps = {"random_walk_full_s": args.rw_reps, "gse_train_s": args.gse_reps, "make_test_s": 1,
             "specifications_full_s": 1}
     doc: dict[str, Any] = {}
-    with tempfile.TemporaryDirectory(prefix="bench-baseline-") as tmp:
-        base = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="bench-all-") as tmp:
+        base, cand = Path(tmp) / "before", Path(tmp) / "after"
+        base.mkdir()
+        cand.mkdir()
         commit = baseline_tree(ref, base)
+        candidate_tree(cand)
+        worker = Path(tmp) / "bench_all_worker.py"  # the measuring code, fixed for the whole run
+        shutil.copy2(Path(__file__).resolve(), worker)
         doc["meta"] = {"baseline": commit, "candidate": _git("rev-parse", "HEAD"),
-                       "candidate_dirty": bool(_git("status", "--porcelain", "--untracked-files=no")),
+                       "candidate_dirty": bool(_git("status", "--porcelain")),
                        "machine": platform.platform(), "cpus": os.cpu_count(),
                        "loadavg_start": os.getloadavg(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         for target in targets:
             runs: dict[str, list[dict[str, Any]]] = {"before": [], "after": []}
             n = reps.get(target, args.reps)
             for r in range(n):
-                order = [("before", base), ("after", ROOT)] if r % 2 == 0 else [("after", ROOT), ("before", base)]
+                order = [("before", base), ("after", cand)] if r % 2 == 0 else [("after", cand), ("before", base)]
                 for side, tree in order:
-                    runs[side].append(run_worker(target, tree, args))
+                    runs[side].append(run_worker(target, tree, args, worker))
                     print(f"  {target} {side} rep {r + 1}/{n}: {runs[side][-1].get(target):.4g}", flush=True)
             entry: dict[str, Any] = {}
             for key in runs["before"][0]:

@@ -72,7 +72,8 @@ class SMDPQLearner:
 
     def _greedy(self, s: int, rng: np.random.Generator) -> int:
         row = self.q[s].tolist()
-        if any(v != v for v in row):  # NaN: NumPy's rules (max is NaN, nothing ties, choice raises)
+        total = sum(row)
+        if total != total:  # a NaN (or inf - inf): NumPy's rules (max is NaN, nothing ties, choice raises)
             arr = self.q[s]
             return int(rng.choice(np.flatnonzero(arr >= arr.max() - 1e-12)))
         # The same ties in Python floats; rng.choice(best) draws its index as rng.integers(0, len(best)).

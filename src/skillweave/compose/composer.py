@@ -588,14 +588,15 @@ def run_activation(
     # SkillResult (a dict copy) every tick; one that overrides result() (a shield) is asked each time.
     base_result = type(skill).result is Skill.result
     running = SkillStatus.RUNNING
+    step, pterm, env_step, draw = skill.step, skill.pterm, env.step, rng.random  # bound once per activation
     for _ in range(max_steps):
         try:
-            action = skill.step(obs)
+            action = step(obs)
         except Exception as e:  # a faulty skill is recorded; the composer carries on without it
             skill.finish(SkillStatus.FAILURE, f"{type(e).__name__}: {e}")
             return obs, total, terminated, truncated, info
         try:
-            obs, r, terminated, truncated, info = env.step(action)
+            obs, r, terminated, truncated, info = env_step(action)
         except Exception as e:  # the environment is broken, not the skill: end the activation and re-raise
             skill.finish(SkillStatus.FAILURE, f"env.step raised {type(e).__name__}: {e}")
             raise
@@ -612,11 +613,11 @@ def run_activation(
                 skill.finish(SkillStatus.FAILURE, "environment episode ended (failure)")
             break
         try:
-            p = skill.pterm(obs)
+            p = pterm(obs)
         except Exception as e:
             skill.finish(SkillStatus.FAILURE, f"termination raised {type(e).__name__}: {e}")
             break
-        if rng.random() < p:
+        if draw() < p:
             skill.finish(SkillStatus.SUCCESS)
             break
     else:
