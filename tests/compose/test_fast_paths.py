@@ -89,11 +89,13 @@ def test_has_non_finite_fast_path() -> None:
 def test_end_stats_match_numpy() -> None:
     rng = np.random.default_rng(0)
     for s in (1, 4):
-        pred = {"a": rng.normal(size=(s, 10, 3)), "b": rng.normal(size=(s, 10, 3)) * 1e6}
+        pred = {"a": rng.normal(size=(s, 10, 3)), "b": rng.normal(size=(s, 10, 3)) * 1e6,
+                "f32": rng.normal(size=(s, 10, 3)).astype(np.float32), "int": rng.integers(0, 9, (s, 10, 3))}
         mean, std = _end_stats(pred)
         for n, p in pred.items():
-            assert mean[n] == p[:, -1, :].mean(axis=0).tolist()
-            assert std[n] == p[:, -1, :].std(axis=0).tolist()
+            want_mean, want_std = p[:, -1, :].mean(axis=0).tolist(), p[:, -1, :].std(axis=0).tolist()
+            assert mean[n] == want_mean and std[n] == want_std
+            assert [type(v) for v in mean[n] + std[n]] == [type(v) for v in want_mean + want_std]
 
 
 def test_smdp_greedy_matches_numpy_rule() -> None:

@@ -507,7 +507,7 @@ def _end_stats(predicted: dict[str, np.ndarray]) -> tuple[dict[str, list[float]]
     std: dict[str, list[float]] = {}
     for n, p in predicted.items():
         end = p[:, -1, :]
-        if end.shape[0] == 1:
+        if end.shape[0] == 1 and end.dtype.kind == "f":  # (integer predictions: NumPy's mean makes floats)
             mean[n] = end[0].tolist()
             std[n] = [0.0] * end.shape[1]
         else:
