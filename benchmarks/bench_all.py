@@ -123,14 +123,15 @@ _VOLATILE = {"created", "durations", "machine"}
 
 
 def worker_random_walk(args: argparse.Namespace) -> dict[str, Any]:
-    out = Path(tempfile.mkdtemp(prefix="bench-rw-"))
-    cmd = [sys.executable, "-m", "skillweave", "reproduce", "random-walk", "--out", str(out / "rw")]
-    if not args.rw_full:
-        cmd.append("--quick")
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=os.environ.copy())
-    seconds = time.perf_counter() - t
-    doc = json.loads((out / "rw" / "random-walk.json").read_text())
+    with tempfile.TemporaryDirectory(prefix="bench-rw-") as tmp:
+        out = Path(tmp)
+        cmd = [sys.executable, "-m", "skillweave", "reproduce", "random-walk", "--out", str(out / "rw")]
+        if not args.rw_full:
+            cmd.append("--quick")
+        t = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=os.environ.copy())
+        seconds = time.perf_counter() - t
+        doc = json.loads((out / "rw" / "random-walk.json").read_text())
     result = {k: v for k, v in doc.items() if k not in _VOLATILE}
     return {"random_walk_full_s": seconds, "durations": doc.get("durations"),
             "digest": hashlib.sha256(json.dumps(result, sort_keys=True).encode()).hexdigest()}
@@ -189,11 +190,11 @@ def worker_make_test(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def worker_specifications(args: argparse.Namespace) -> dict[str, Any]:
-    out = Path(tempfile.mkdtemp(prefix="bench-spec-"))
-    t = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "skillweave", "reproduce", "specifications", "--out", str(out / "s")],
-                   check=True, stdout=subprocess.DEVNULL)
-    return {"specifications_full_s": time.perf_counter() - t}
+    with tempfile.TemporaryDirectory(prefix="bench-spec-") as tmp:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "skillweave", "reproduce", "specifications", "--out",
+                        str(Path(tmp) / "s")], check=True, stdout=subprocess.DEVNULL)
+        return {"specifications_full_s": time.perf_counter() - t}
 
 
 WORKERS = {"composer_overhead_us": worker_composer, "random_walk_full_s": worker_random_walk,
