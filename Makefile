@@ -7,7 +7,7 @@ STAMP := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo test lint bench bench-all clean
 
 install: $(STAMP)
 
@@ -46,6 +46,10 @@ bench: install
 	$(BIN)/python benchmarks/bench_composer.py --json outputs/bench/composer.json
 	$(BIN)/python benchmarks/bench_lfii.py --json outputs/bench/lfii.json
 	$(BIN)/python benchmarks/bench_app_latency.py --json outputs/bench/app_latency.json || echo "!! app latency benchmark needs chromium"
+
+# Issue 22's targets against the commit this branch started from, measured in one run (see docs/performance.md).
+bench-all: install
+	$(BIN)/python benchmarks/bench_all.py --json outputs/bench/all.json $(BENCH_ALL_ARGS)
 
 clean:
 	rm -rf $(VENV) outputs .pytest_cache
