@@ -43,6 +43,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "issue 21.1: beam search and MCTS over skill sequences vs greedy Eq. 10 on a detour task (greedy trap)",
         ),
         ExperimentEntry(
+            "skill-discovery",
+            "skillweave.experiments.skill_discovery",
+            "issue 21.3: skills from LfII salience (segments -> DMP skills) composed vs a hand-built library",
+        ),
+        ExperimentEntry(
             "specifications",
             "skillweave.experiments.specifications",
             "ch. 4 Fig 28-31, Tables 3-5: specification model, editing, causal links, CP-SAT envelopes",
