@@ -56,7 +56,7 @@ class Config:
     n_collect: int = 30
     collect_epsilon: float = 0.3
     gse_epochs: int = 150
-    eval_seeds: int = 40
+    eval_seeds: int = 100
     eval_offset: int = 40_000
     n_samples: int = 5
     max_activations: int = 10
@@ -163,19 +163,21 @@ def compose(skills: list[Any], gse: GoalScoreEstimator, seeds: list[int], cfg: C
                     ComposerConfig(horizon=1, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
                                    max_steps_per_activation=cfg.max_steps_per_activation, no_applicable="stop"))
     env = _Recorder(Navigation2DEnv(NavigationTask(), max_steps=400))
-    ok, acts, visited, choice, first_path, first_seq = [], [], [], [], None, None
+    ok, acts, visited, choice, stops, first_path, first_seq = [], [], [], [], [], None, None
     for s in seeds:
         tr = comp.run(env, seed=s)
         choice += [sum(d.applicable.values()) > 1 for d in tr.decisions]
         ok.append(bool(tr.success))
         acts.append(tr.n_activations)
-        visited.append(int(round(tr.decisions[-1].outcome.state_after[2])) if tr.decisions and
+        visited.append(round(tr.decisions[-1].outcome.state_after[2]) if tr.decisions and
                        tr.decisions[-1].outcome else 0)
+        stops.append(tr.stop_reason if tr.success else f"{tr.stop_reason} (decision {len(tr.decisions) - 1})")
         if first_path is None:
             first_path, first_seq = np.array(env.path).tolist(), [d.chosen for d in tr.decisions]
     return {"successes": int(sum(ok)), "n": len(ok), "activations_mean": float(np.mean(acts)),
             "targets_visited_mean": float(np.mean(visited)),
-            "decisions_with_choice": float(np.mean(choice)), "path": first_path, "sequence": first_seq}
+            "decisions_with_choice": float(np.mean(choice)),
+            "stop_reasons": {r: stops.count(r) for r in sorted(set(stops))}, "path": first_path, "sequence": first_seq}
 
 
 def _rate(parts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -184,7 +186,9 @@ def _rate(parts: list[dict[str, Any]]) -> dict[str, Any]:
             "per_library": [p["successes"] / p["n"] for p in parts],
             "activations_mean": float(np.mean([p["activations_mean"] for p in parts])),
             "targets_visited_mean": float(np.mean([p["targets_visited_mean"] for p in parts])),
-            "decisions_with_choice": float(np.mean([p["decisions_with_choice"] for p in parts]))}
+            "decisions_with_choice": float(np.mean([p["decisions_with_choice"] for p in parts])),
+            "stop_reasons": {r: sum(p["stop_reasons"].get(r, 0) for p in parts)
+                             for r in sorted({r for p in parts for r in p["stop_reasons"]})}}
 
 
 def run(config: Config, out_dir: Path, backend: SweepBackend | None = None) -> dict[str, Any]:
