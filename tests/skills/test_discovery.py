@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.interact.nodes import NodeConfig, NodeSet
-from skillweave.skills.discovery import (DiscoveryConfig, SegmentSkill, discover_skills, segment_bounds,
-                                         subgoals_from_salience)
+from skillweave.skills.discovery import (
+    DiscoveryConfig,
+    SegmentSkill,
+    discover_skills,
+    segment_bounds,
+    subgoals_from_salience,
+)
 
 WAYPOINTS = np.array([[0.0, 0.0], [2.0, 1.0], [4.0, 0.0]])
 
@@ -18,7 +25,7 @@ def _demos(n: int = 4, seed: int = 0) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
-        legs = [np.linspace(a, b, int(np.linalg.norm(b - a) / 0.1) + 1)[:-1] for a, b in zip(WAYPOINTS, WAYPOINTS[1:])]
+        legs = [np.linspace(a, b, int(np.linalg.norm(b - a) / 0.1) + 1)[:-1] for a, b in pairwise(WAYPOINTS)]
         p = np.concatenate([*legs, WAYPOINTS[-1:]]) + rng.normal(0, 0.01, (sum(len(x) for x in legs) + 1, 2))
         out.append(p)
     return out
@@ -34,7 +41,8 @@ def test_touching_salient_nodes_merge_into_ordered_subgoals():
     assert salient.sum() >= 6
     goals = subgoals_from_salience(nodes, salient, demos, merge_gap=0.12)
     assert len(goals) == 2  # one per region, in the order the demonstrations visit them
-    assert np.linalg.norm(goals[0].center - WAYPOINTS[1]) < 0.15 and np.linalg.norm(goals[1].center - WAYPOINTS[2]) < 0.15
+    assert np.linalg.norm(goals[0].center - WAYPOINTS[1]) < 0.15
+    assert np.linalg.norm(goals[1].center - WAYPOINTS[2]) < 0.15
     assert goals[0].order < goals[1].order
     bounds = segment_bounds(demos, goals)
     assert [len(b) for b in bounds] == [4, 4]
