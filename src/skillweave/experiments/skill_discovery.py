@@ -6,7 +6,8 @@ marks the salient ones, and ``skills/discovery.py`` turns the segments between s
 skills with ball initiation sets and sub-goal terminations. Every skill's outcome model is a
 ``RetrievalModel`` of its own ``collect_activations`` rollouts, the GSE is learned from the same
 demonstrations, and the Composer (Eq. 10) runs the discovered library and a hand-built one (go-to-target-k,
-one per true sub-goal, with the same GSE and outcome-model recipe) from held-out start seeds. Writes
+one per true sub-goal, with the same GSE and outcome-model recipe) from held-out start seeds. A second
+discovered library per seed comes from option-1 salience (counterfactual avoidance, no expert answers). Writes
 ``skill-discovery.json`` and ``skill-discovery.png`` (salient nodes, sub-goals, segments, a composed run).
 """
 
@@ -27,9 +28,10 @@ from skillweave.core.results import SeedSplit, wilson_interval, write_results
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
 from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
+from skillweave.experiments.lfii_navigation import GridPolicy, NavAvoidanceSimulator
 from skillweave.interact.demonstrators import ExpertDemonstrator
 from skillweave.interact.lfii import run_lfii
-from skillweave.interact.salience import RegionExpert, salience_by_query
+from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
 from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
 from skillweave.skills.discovery import DiscoveryConfig, discover_skills
 from skillweave.sweep import SweepBackend
@@ -62,6 +64,7 @@ class Config:
     max_activations: int = 10
     max_steps_per_activation: int = 150
     max_step: float = 0.5
+    avoidance_candidates: int = 100_000  # option-1 salience too (0: only option 2)
     clean_segments: bool = True  # DMPs fitted on segment pieces without LfII's pushed steps (D \ D_I)
     quick: bool = False
 
@@ -114,34 +117,40 @@ def attach_outcome_models(skills: list[Any], seeds: list[int], cfg: Config) -> d
     return {n: len(a) for n, a in log.items()}
 
 
+def _summary(lib: Any, task: NavigationTask) -> dict[str, Any]:
+    dist = [float(np.min(np.linalg.norm(task.targets - g.center, axis=1))) for g in lib.subgoals]
+    return {"n_skills": lib.n_skills, "n_subgoals_on_targets": int(sum(d <= task.radius for d in dist)),
+            "subgoals": [{"center": g.center.tolist(), "radius": g.radius, "nodes": g.nodes, "target_distance": d,
+                          "pieces": len(p)} for g, d, p in zip(lib.subgoals, dist, lib.segments)]}
+
+
 def learn_library(i: int, cfg: Config) -> dict[str, Any]:
-    """One design seed: LfII → salience → discovered library; GSE; outcome models for both libraries."""
+    """One design seed: LfII → salience → discovered library; GSE; outcome models for every library."""
     torch.set_num_threads(1)
     seed, task = cfg.lfii_seed + i, NavigationTask()
-    rng = np.random.default_rng(seed)
-    res = run_lfii(Navigation2DEnv(task, max_steps=400), ExpertDemonstrator(task.targets, 0.1, 0.1), MAPS,
-                   replace(lfii_config(cfg.n_demos)), rng)
-    nodes = res.nodes
-    salient = salience_by_query(nodes.centers, nodes.radii, RegionExpert(task.targets, task.radius),
-                                cfg.qa_samples, np.random.default_rng((seed, 1)))
-    ok = [d for d in res.demos if d.success]
-    lib = discover_skills([MAPS.node_state(d.observations) for d in ok], nodes, salient,
-                          lambda o: np.asarray(o, np.float64).reshape(-1)[:2], cfg.max_step, cfg.discovery,
-                          intervened=[d.intervened for d in ok] if cfg.clean_segments else None)
+    lcfg = lfii_config(cfg.n_demos)
+    res = run_lfii(Navigation2DEnv(task, max_steps=400), ExpertDemonstrator(task.targets, 0.1, 0.1), MAPS, lcfg,
+                   np.random.default_rng(seed))
+    nodes, ok = res.nodes, [d for d in res.demos if d.success]
+    flags = {"query": salience_by_query(nodes.centers, nodes.radii, RegionExpert(task.targets, task.radius),
+                                        cfg.qa_samples, np.random.default_rng((seed, 1)))}
+    if cfg.avoidance_candidates:  # option 1 as in lfii-navigation: the gridded π under random pushes
+        sim = NavAvoidanceSimulator(GridPolicy(res.policy, task, 0.1), task, lcfg.intervention, 250,
+                                    int(np.median([len(d) for d in res.demos[: lcfg.n_initial]])))
+        flags["avoidance"] = salience_by_avoidance(nodes.centers, nodes.radii, sim, cfg.avoidance_candidates,
+                                                   np.random.default_rng((seed, 2))).salient
+    libs = {k: discover_skills([MAPS.node_state(d.observations) for d in ok], nodes, f,
+                               lambda o: np.asarray(o, np.float64).reshape(-1)[:2], cfg.max_step, cfg.discovery,
+                               intervened=[d.intervened for d in ok] if cfg.clean_segments else None)
+            for k, f in flags.items()}
     gse = fit_gse([d.observations for d in ok], cfg, seed)
     collect = design_seeds(cfg)["collection"][i * cfg.n_collect:(i + 1) * cfg.n_collect]
     hand = hand_built_library(task)
-    acts = {"discovered": attach_outcome_models(lib.skills, collect, cfg),
-            "hand_built": attach_outcome_models(hand, collect, cfg)}
-    dist = [float(np.min(np.linalg.norm(task.targets - g.center, axis=1))) for g in lib.subgoals]
-    return {"seed": seed, "lib": lib, "hand": hand, "gse": gse, "nodes": nodes, "salient": salient, "demos": ok,
-            "activations": acts, "n_demos_ok": len(ok),
-            "subgoals": [{"center": g.center.tolist(), "radius": g.radius, "nodes": g.nodes,
-                          "target_distance": d, "pieces": len(p)}
-                         for g, d, p in zip(lib.subgoals, dist, lib.segments)],
-            "n_subgoals_on_targets": int(sum(d <= task.radius for d in dist)),
-            "targets_covered": int(sum(bool(np.any(np.linalg.norm([g.center for g in lib.subgoals] - t, axis=1)
-                                                  <= task.radius)) for t in task.targets))}
+    acts = {k: attach_outcome_models(lib.skills, collect, cfg) for k, lib in libs.items()}
+    acts["hand_built"] = attach_outcome_models(hand, collect, cfg)
+    return {"seed": seed, "libs": libs, "lib": libs["query"], "hand": hand, "gse": gse, "nodes": nodes,
+            "salient": flags["query"], "flags": flags, "demos": ok, "activations": acts, "n_demos_ok": len(ok),
+            "summary": {k: _summary(lib, task) for k, lib in libs.items()}}
 
 
 class _Recorder(gym.Wrapper):
@@ -199,31 +208,40 @@ def run(config: Config, out_dir: Path, backend: SweepBackend | None = None) -> d
     learned = [learn_library(i, cfg) for i in range(cfg.n_libraries)]
     durations = {"learn_s": time.perf_counter() - t0}
     ev = list(split.evaluation)
-    disc = [compose(m["lib"].skills, m["gse"], ev, cfg) for m in learned]
+    runs = {k: [compose(m["libs"][k].skills, m["gse"], ev, cfg) for m in learned] for k in learned[0]["libs"]}
     hand = [compose(m["hand"], m["gse"], ev, cfg) for m in learned]
     durations["compose_s"] = time.perf_counter() - t0 - durations["learn_s"]
-    n_sk = [m["lib"].n_skills for m in learned]
-    d, h = _rate(disc), _rate(hand)
-    d.update({"n_skills": float(np.mean(n_sk)), "n_skills_per_library": n_sk,
-              "subgoals_on_targets_per_library": [m["n_subgoals_on_targets"] for m in learned],
-              "targets_covered_per_library": [m["targets_covered"] for m in learned]})
+    h = _rate(hand)
     h["n_skills"] = NavigationTask().n_targets
+    blocks = {}
+    for k, parts in runs.items():
+        blocks[k] = _rate(parts)
+        sums = [m["summary"][k] for m in learned]
+        blocks[k].update({"n_skills": float(np.mean([x["n_skills"] for x in sums])),
+                          "n_skills_per_library": [x["n_skills"] for x in sums],
+                          "subgoals_on_targets_per_library": [x["n_subgoals_on_targets"] for x in sums]})
+    d = blocks["query"]
     results = {
         "task": "Navigation2D (thesis §5.4): visit 4 targets in order from (0, U(±π/2))",
-        "discovered": d, "hand_built": h, "true_subgoals": NavigationTask().n_targets,
+        "discovered": {**d, "salience": "option 2: Q&A with the simulated expert of §5.4 (qa_samples per node)"},
+        "hand_built": h, "true_subgoals": NavigationTask().n_targets,
         "gap_points": round(100 * (h["success_rate"] - d["success_rate"]), 2),
         "within_10_points": bool(h["success_rate"] - d["success_rate"] <= 0.10),
-        "libraries": [{k: m[k] for k in ("seed", "n_demos_ok", "subgoals", "n_subgoals_on_targets", "activations")}
-                      | {"n_nodes": len(m["nodes"]), "n_salient": int(m["salient"].sum()),
-                         "n_skills": m["lib"].n_skills, "discovered_success": p["successes"] / p["n"],
-                         "hand_built_success": q["successes"] / q["n"], "discovered_first_sequence": p["sequence"]}
-                      for m, p, q in zip(learned, disc, hand)],
-        "salience": "option 2 (Q&A with the simulated expert of §5.4, qa_samples per node)",
+        "libraries": [{"seed": m["seed"], "n_demos_ok": m["n_demos_ok"], "n_nodes": len(m["nodes"]),
+                       "activations": m["activations"], "hand_built_success": q["successes"] / q["n"],
+                       **{k: {**m["summary"][k], "n_salient": int(m["flags"][k].sum()),
+                              "success": runs[k][j]["successes"] / runs[k][j]["n"],
+                              "first_sequence": runs[k][j]["sequence"]} for k in runs}}
+                      for j, (m, q) in enumerate(zip(learned, hand))],
         "seeds": {**split.to_json(), "design_by_use": design_seeds(cfg)},
     }
+    if "avoidance" in blocks:
+        results["discovered_avoidance"] = {**blocks["avoidance"], "salience": "option 1: counterfactual avoidance"
+                                           f" ({cfg.avoidance_candidates} pushed rollouts of the gridded π)"}
+    n_sk = d["n_skills_per_library"]
     durations["total_s"] = time.perf_counter() - t0
     write_results(out_dir, NAME, results, config=cfg, durations=durations)
-    _plot(learned[0], disc[0], out_dir / f"{NAME}.png")
+    _plot(learned[0], runs["query"][0], out_dir / f"{NAME}.png")
     print(f"{NAME}: discovered {d['success_rate']:.3f} {d['wilson_95']} ({d['n_skills']:.1f} skills, "
           f"per library {n_sk}) vs hand-built {h['success_rate']:.3f} {h['wilson_95']}; "
           f"{durations['total_s']:.0f} s")
