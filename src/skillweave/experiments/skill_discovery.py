@@ -28,7 +28,6 @@ from skillweave.core.results import SeedSplit, wilson_interval, write_results
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
 from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
-from skillweave.experiments.lfii_navigation import GridPolicy, NavAvoidanceSimulator
 from skillweave.interact.demonstrators import ExpertDemonstrator
 from skillweave.interact.lfii import run_lfii
 from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
@@ -36,6 +35,7 @@ from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
 from skillweave.skills.discovery import DiscoveryConfig, discover_skills
 from skillweave.sweep import SweepBackend
 from skillweave.tasks.navigation2d import MAPS, lfii_config
+from skillweave.tasks.navigation2d.avoidance import GridPolicy, NavAvoidanceSimulator
 from skillweave.tasks.navigation2d.skills import NavigationEncoder, hand_built_library
 
 NAME = "skill-discovery"
