@@ -680,7 +680,9 @@ def _train(cfg: Config, models: Path, backend: SweepBackend, log: dict[str, Any]
         log["dagger"] = {"rollouts": len(rolls), "frames": int(sum(len(r[STATE]) for r in rolls)),
                          "bc_insert_success": float(np.mean([bool(r["success"]) for r in rolls]))}
     # Table 1's deeper heads, and the small head too once it trains on the DAgger labels
-    heads = ["small"] * bool(cfg.dagger_rollouts) + [h for h in usable_heads(cfg) if h != "small"]
+    # Table 1 compares heads on the first training seed only: the deep heads of every seed would double the run
+    deep = [h for h in usable_heads(cfg) if h != "small"] if cfg.train_seed == cfg.train_seeds[0] else []
+    heads = ["small"] * bool(cfg.dagger_rollouts) + deep
     todo = [{"kind": "cnn", "task": "insert", "head": h, "out": f"cnn_insert_{h}", "cfg": cfg, "models": str(models)}
             for h in heads if not P[f"cnn_insert_{h}"].exists()]
     if todo:
