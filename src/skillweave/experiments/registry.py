@@ -43,6 +43,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "issue 21.1: beam search and MCTS over skill sequences vs greedy Eq. 10 on a detour task (greedy trap)",
         ),
         ExperimentEntry(
+            "specification-aware",
+            "skillweave.experiments.specification_aware",
+            "issue 21.2: composition that obeys a user type's specification (guard + term) on a tabletop pick-and-place",
+        ),
+        ExperimentEntry(
             "specifications",
             "skillweave.experiments.specifications",
             "ch. 4 Fig 28-31, Tables 3-5: specification model, editing, causal links, CP-SAT envelopes",
