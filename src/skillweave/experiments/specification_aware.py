@@ -34,7 +34,7 @@ from skillweave.specify.model import SpecificationConfig, SpecificationModel
 from skillweave.specify.tabletop import make_split
 from skillweave.specify.validity import PathValidity
 from skillweave.sweep import SweepBackend
-from skillweave.tasks.tabletop import GSE_DIMS, ROUTES, TabletopEnv, demonstrate, make_library, sequences
+from skillweave.tasks.tabletop import GSE_DIMS, ROUTES, TabletopEnv, apex_path, demonstrate, make_library, sequences
 
 NAME = "specification-aware"
 MODES = ("without_spec", "with_spec", "guard_only", "term_only")
@@ -136,7 +136,8 @@ def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = N
         lib = [SpecificationGuard(s, pv, enc, cfg.guard_threshold, cfg.n_phases, cfg.guard_samples, cfg.seed)
                if s.name in ROUTES else s for s in lib]
     if user_type is not None and term:
-        pv = PathValidity(models["spec"][user_type], blank, user_type, dims=(4, 5))
+        pv = PathValidity(models["spec"][user_type], blank, user_type,
+                          table_xy=lambda x: apex_path(x).reshape(len(x), -1, 2))
         adapters.append(pv)
         members.append((SpecificationTerm(pv), slice(None)))
         weights.append(cfg.term_weight)

@@ -101,3 +101,18 @@ class TabletopEnv(gym.Env):
     def carried_path(self) -> np.ndarray:
         """The object's path from grasp to release, (T, 2) (empty (0, 2) before a grasp)."""
         return np.array(self.carried).reshape(-1, 2)
+
+
+def apex_path(states: np.ndarray, n_points: int = 40) -> np.ndarray:
+    """Decode planning states (..., 6) into the carried path their summary (wx, wy) stands for: the quadratic
+    Bézier start → goal whose apex (t = 1/2) is w, i.e. control point z = 2w − (start + goal)/2; a state that
+    carried nothing yet (w = start) decodes to the straight line. Returns (..., n_points, 2) table points —
+    the ``table_xy`` of a :class:`~skillweave.specify.validity.PathValidity` judging end states by their way."""
+    s = np.asarray(states, np.float64)
+    w = s[..., 4:6]
+    mid = 0.5 * (START + GOAL)
+    nothing = np.all(np.abs(w - START) < 1e-9, axis=-1, keepdims=True)
+    z = np.where(nothing, mid, 2.0 * w - mid)
+    t = np.linspace(0.0, 1.0, n_points)[:, None]
+    curve = (1 - t) ** 2 * START + t**2 * GOAL  # (P, 2)
+    return curve + (2 * t * (1 - t)) * z[..., None, :]  # (..., P, 2)
