@@ -45,7 +45,7 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
         ExperimentEntry(
             "specification-aware",
             "skillweave.experiments.specification_aware",
-            "issue 21.2: composition that obeys a user type's specification (guard + term) on a tabletop pick-and-place",
+            "issue 21.2: composition that obeys a user type's specification (guard + term), tabletop pick-and-place",
         ),
         ExperimentEntry(
             "specifications",

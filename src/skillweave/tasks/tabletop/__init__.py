@@ -7,5 +7,5 @@ from skillweave.tasks.tabletop.library import ROUTES, Pick, Place, Route, make_l
 
 DEMO_SEQUENCE = ("pick", "direct_route", "place")
 
-__all__ = ["DEMO_SEQUENCE", "GOAL", "GSE_DIMS", "ROUTES", "START", "Pick", "Place", "Route", "TabletopEnv", "apex_path", "chord_offset",
-           "demonstrate", "make_library", "sequences"]
+__all__ = ["DEMO_SEQUENCE", "GOAL", "GSE_DIMS", "ROUTES", "START", "Pick", "Place", "Route", "TabletopEnv",
+           "apex_path", "chord_offset", "demonstrate", "make_library", "sequences"]

@@ -33,7 +33,7 @@ def demonstrate(seeds: list[int], skills: list[Skill], max_steps: int = 80) -> l
     """One demonstration per reset seed, frames ``observation.state`` = the first ``GSE_DIMS`` dimensions."""
     by_name = {s.name: s for s in skills}
     out = []
-    for i, (seed, seq) in enumerate(zip(seeds, sequences(len(seeds)))):
+    for seed, seq in zip(seeds, sequences(len(seeds))):
         env = TabletopEnv()
         obs, _ = env.reset(seed=int(seed))
         rng = np.random.default_rng(int(seed))
