@@ -115,3 +115,20 @@ def test_guard_refuses_a_skill_whose_predicted_way_is_invalid(waypoints):
     dec = Composer(guarded, ProgressOracle(0, 1, dim=2), IdentityEncoder(), cfg).decide(start, np.random.default_rng(0))
     assert dec.applicable == {"via_bad": False, "via_good": True} and dec.chosen == "via_good"
     assert guarded[0].last_validity < 0.5 <= guarded[1].last_validity
+
+
+def test_margin_takes_the_least_validity_of_the_bowed_copies(fitted):
+    split, model = fitted
+    plain = PathValidity(model, split.images[0], "careful")
+    safe = PathValidity(model, split.images[0], "careful", margin=0.03)
+    w = np.random.default_rng(5).uniform(0.1, 0.9, (40, 2))
+    p, q = plain.proba_states(w), safe.proba_states(w)
+    assert q.shape == p.shape and np.all(q <= p + 1e-9) and np.any(q < p - 1e-3)
+    assert np.allclose(PathValidity(model, split.images[0], "careful", margin=0.0).proba_states(w), p)
+    path = np.stack([np.linspace(0.08, 0.92, 30)] * 2, -1)
+    from skillweave.specify.validity import _bow
+
+    bowed = _bow(path, 0.03)
+    assert np.allclose(bowed[[0, -1]], path[[0, -1]]) and abs(np.abs(bowed - path).max() * np.sqrt(2) - 0.03) < 0.01
+    with pytest.raises(Exception, match="margin"):
+        PathValidity(model, split.images[0], "careful", margin=-1.0)

@@ -6,7 +6,10 @@ type (careful / normal / aggressive), a small specification model on that type's
 scene seeds it composes without the specification (Eq. 10 on the GSE) and with it: every route is wrapped in a
 :class:`~skillweave.skills.SpecificationGuard` (its retrieved path must be valid with p ≥ ``guard_threshold``)
 and the goal score is a weighted mean of the GSE and a :class:`~skillweave.scoring.SpecificationTerm` on the
-path summary (start → farthest point → goal), so the most valid admissible route wins. A violation is an
+path summary (the carried path's farthest point from the chord, decoded by ``apex_path`` into the
+single-bend curve through it), so the most valid admissible route wins. Ablations: the guard alone, the term
+alone, and ``with_spec_margin`` (both, judging every path and two copies bowed ± ``spec_margin`` sideways, the
+least validity counting). A violation is an
 executed (carried) path that the user type's true rule (:mod:`skillweave.specify.demonstrators`) rejects.
 Writes ``specification-aware.json`` and ``specification-aware.png``.
 """
@@ -37,7 +40,7 @@ from skillweave.sweep import SweepBackend
 from skillweave.tasks.tabletop import GSE_DIMS, ROUTES, TabletopEnv, apex_path, demonstrate, make_library, sequences
 
 NAME = "specification-aware"
-MODES = ("without_spec", "with_spec", "guard_only", "term_only")
+MODES = ("without_spec", "with_spec", "guard_only", "term_only", "with_spec_margin")
 
 
 class _Identity:
@@ -63,6 +66,7 @@ class Config:
     term_weight: float = 1.0
     guard_samples: int = 4
     n_samples: int = 4
+    spec_margin: float = 0.03  # with_spec_margin: judge paths bowed by ± this too (= the demonstrators' band)
     eval_seeds: int = 100
     seed: int = 0
     quick: bool = False
@@ -121,7 +125,7 @@ def learn_models(cfg: Config) -> dict[str, Any]:
 
 
 def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = None, guard: bool = True,
-                  term: bool = True) -> tuple[Composer, list[PathValidity]]:
+                  term: bool = True, margin: float = 0.0) -> tuple[Composer, list[PathValidity]]:
     """The composer of one mode, and the validity adapters whose scene must be set per episode."""
     lib = make_library()
     for s in lib:
@@ -131,13 +135,13 @@ def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = N
     members: list[tuple[Any, Any]] = [(models["gse"], slice(0, GSE_DIMS))]
     weights, adapters = [1.0], []
     if user_type is not None and guard:
-        pv = PathValidity(models["spec"][user_type], blank, user_type, dims=(0, 1))
+        pv = PathValidity(models["spec"][user_type], blank, user_type, dims=(0, 1), margin=margin)
         adapters.append(pv)
         lib = [SpecificationGuard(s, pv, enc, cfg.guard_threshold, cfg.n_phases, cfg.guard_samples, cfg.seed)
                if s.name in ROUTES else s for s in lib]
     if user_type is not None and term:
         pv = PathValidity(models["spec"][user_type], blank, user_type,
-                          table_xy=lambda x: apex_path(x).reshape(len(x), -1, 2))
+                          table_xy=lambda x: apex_path(x).reshape(len(x), -1, 2), margin=margin)
         adapters.append(pv)
         members.append((SpecificationTerm(pv), slice(None)))
         weights.append(cfg.term_weight)
@@ -183,8 +187,9 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     results: dict[str, Any] = {}
     for t in USER_TYPES:
         results[t] = {"without_spec": summarise(base, t)}
-        for mode, g, w in (("with_spec", True, True), ("guard_only", True, False), ("term_only", False, True)):
-            results[t][mode] = summarise(run_episodes(*make_composer(models, cfg, t, g, w), ev), t)
+        for mode, g, w, m in (("with_spec", True, True, 0.0), ("guard_only", True, False, 0.0),
+                              ("term_only", False, True, 0.0), ("with_spec_margin", True, True, cfg.spec_margin)):
+            results[t][mode] = summarise(run_episodes(*make_composer(models, cfg, t, g, w, m), ev), t)
     durations["evaluate"] = time.perf_counter() - t0 - durations["learn"]
     targets = {t: {"violations_le_0.05": results[t]["with_spec"]["violation_rate"] <= 0.05,
                    "success_within_0.05": results[t]["with_spec"]["success_rate"]
@@ -194,6 +199,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
            **results, "targets": targets,
            "with_spec_means": f"SpecificationGuard on every route (threshold {cfg.guard_threshold}) + "
                               f"SpecificationTerm (weight {cfg.term_weight}) beside the GSE",
+           "with_spec_margin_means": f"with_spec, paths also judged bowed by ±{cfg.spec_margin} (least validity)",
            "seeds": {**seed_split(cfg).to_json(), "design_by_use": design_seeds(cfg)},
            "training": {"activations_per_skill": models["activations"],
                         "specification_models": {t: m.history[-1] for t, m in models["spec"].items()}}}

@@ -38,11 +38,18 @@ class PathValidity:
         table_xy: planning states (..., d) → table points (..., 2); default: columns ``dims``.
         dims: the planning-state columns holding the table position (when ``table_xy`` is None).
         scale / offset: table point = state[dims] * scale + offset (robot units → table units).
+        margin: > 0: also judge the two copies of every table path bowed sideways by up to ``margin`` (table
+            units, most at the middle, none at the ends) and return the least p(valid) of the three — a
+            safety margin where the model's boundary is uncertain (e.g. a demonstrator that never shows
+            borderline examples); 0: the path alone.
     """
 
     def __init__(self, model: SpecificationModel, image: np.ndarray, user_type: str | dict[str, float],
                  table_xy: Callable[[np.ndarray], np.ndarray] | None = None, dims: tuple[int, int] = (0, 1),
-                 scale: float | np.ndarray = 1.0, offset: float | np.ndarray = 0.0) -> None:
+                 scale: float | np.ndarray = 1.0, offset: float | np.ndarray = 0.0, margin: float = 0.0) -> None:
+        if not margin >= 0:
+            raise InvalidInputError(f"PathValidity: margin must be >= 0 (table units), got {margin}")
+        self.margin = float(margin)
         model.type_vector(user_type)  # unknown types fail here, not at the first decision
         self.model, self.user_type = model, user_type
         self.dims, self.scale, self.offset = list(dims), np.asarray(scale, float), np.asarray(offset, float)
@@ -80,8 +87,11 @@ class PathValidity:
         if xy.ndim != 3 or xy.shape[-1] != 2:
             raise InvalidInputError(f"PathValidity: paths must map to (N, T, 2) table points, got {xy.shape}")
         trajs = [self.complete(p) for p in xy]
+        if self.margin > 0:
+            trajs = trajs + [_bow(t, self.margin) for t in trajs] + [_bow(t, -self.margin) for t in trajs]
         z = fit_control_points(trajs, self.start, self.goal, tol=1e-6)
-        return self.model.predict_proba(self.image, z, self.user_type)
+        p = self.model.predict_proba(self.image, z, self.user_type)
+        return p.reshape(-1, len(xy)).min(axis=0) if self.margin > 0 else p
 
     def proba_states(self, states: np.ndarray) -> np.ndarray:
         """Planning states (N, d) → (N,) p(valid) of start → state → goal."""
@@ -94,3 +104,15 @@ def _segment(a: np.ndarray, b: np.ndarray, step: float) -> np.ndarray:
     n = max(2, int(np.ceil(np.linalg.norm(b - a) / step)) + 1)
     t = np.linspace(0.0, 1.0, n)[:, None]
     return a + t * (b - a)
+
+
+def _bow(path: np.ndarray, amount: float) -> np.ndarray:
+    """``path`` (T, 2) shifted along its left normals by ``amount`` · sin(π · arc-length fraction)."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    total = float(seg.sum())
+    if total <= 0:
+        return path.copy()
+    frac = np.concatenate([[0.0], np.cumsum(seg)]) / total
+    d = np.gradient(path, axis=0)
+    n = np.stack([-d[:, 1], d[:, 0]], -1) / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+    return path + amount * np.sin(np.pi * frac)[:, None] * n
