@@ -230,7 +230,7 @@ def _plot(r: dict[str, Any], path: Path) -> None:
         ax.set_title(f"{title} ({r['careful']['with_spec']['n']} held-out scenes, 95% Wilson)")
         if key == "violation_rate":
             ax.axhline(0.05, color="tab:red", linestyle=":", label="target 5%")
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="lower center" if key == "success_rate" else "upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
