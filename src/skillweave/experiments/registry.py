@@ -48,6 +48,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "issue 21.3: skills from LfII salience (segments -> DMP skills) composed vs a hand-built library",
         ),
         ExperimentEntry(
+            "specification-aware",
+            "skillweave.experiments.specification_aware",
+            "issue 21.2: composition that obeys a user type's specification (guard + term), tabletop pick-and-place",
+        ),
+        ExperimentEntry(
             "specifications",
             "skillweave.experiments.specifications",
             "ch. 4 Fig 28-31, Tables 3-5: specification model, editing, causal links, CP-SAT envelopes",
