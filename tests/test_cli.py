@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from skillweave.cli import build_parser, main
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core import IdentityEncoder
@@ -24,9 +26,14 @@ def test_inspect_trace(tmp_path, capsys):
                      ComposerConfig(n_samples=4)).run(RandomWalkEnv(19), seed=0)
     path = tmp_path / "trace.json"
     trace.to_json(path)
-    assert main(["inspect", "trace", str(path)]) == 0
+    assert main(["inspect", "trace", str(path), "--video", str(tmp_path / "trace.mp4")]) == 0
     assert (tmp_path / "trace.png").exists()
     assert "activations" in capsys.readouterr().out
+    from skillweave.data.video import read_video
+
+    frames = read_video(tmp_path / "trace.mp4")  # one shot per decision, the chosen skill's bar orange
+    assert len(frames) == len(trace.decisions) and frames.shape[-1] == 3
+    assert (np.abs(frames[0].astype(int) - [255, 127, 14]).sum(-1) < 60).any()
 
 
 def test_reproduce_arguments_parse():
