@@ -832,7 +832,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                          "skipped": "needs NeuralPolicyConfig.encoder_kwargs (narrow ResNet) to fit the budget"}
             continue
         hr = [r for r in res if r["insert_head"] == h and r["train_seed"] == c0.train_seed]
-        table1[h] = {"insert": frac([r for r in hr if r["kind"] == "subtask" and r["method"] == "CNN"]),
+        table1[h] = {"insert": frac([r for r in hr if r["kind"] == "subtask" and r["method"] == "CNN"
+                                     and r["task"] == "insert"]),
                      "full": frac([r for r in hr if r["kind"] == "composed" and r["lookahead"] == config.lookahead])}
     # Table 2's "*": trials the safety shield stopped, per method and sub-task
     violations: dict[str, dict[str, int]] = {}
