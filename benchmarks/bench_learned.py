@@ -24,7 +24,7 @@ from skillweave.core.episode import Episode
 from skillweave.core.results import machine_info
 from skillweave.dynamics import VAE, MLPDynamics, VAEConfig, VAEStateEncoder
 from skillweave.dynamics.mlp import _TorchMLP
-from skillweave.envs.stage_task import IMAGE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
+from skillweave.tasks.stage import IMAGE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
 from skillweave.scoring import DecodedGoalScorer, GoalScoreEstimator, GSEConfig
 from skillweave.skills.planner import WaypointPlannerSkill
 

@@ -59,9 +59,9 @@ def test_core_runs_without_any_extra():
         import skillweave.data.lerobot, skillweave.data.robomimic, skillweave.data.video
         from skillweave.compose import Composer, ComposerConfig
         from skillweave.core import IdentityEncoder
-        from skillweave.envs.random_walk import RandomWalkEnv
+        from skillweave.tasks.random_walk.env import RandomWalkEnv
         from skillweave.scoring.oracle import ProgressOracle
-        from skillweave.skills.random_walk import make_thesis_skills
+        from skillweave.tasks.random_walk.library import make_thesis_skills
         trace = Composer(make_thesis_skills(19), ProgressOracle(1, 20), IdentityEncoder(),
                          ComposerConfig(n_samples=4)).run(RandomWalkEnv(19), seed=0)
         print("composer", trace.success, trace.n_activations)

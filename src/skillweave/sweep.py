@@ -43,6 +43,12 @@ class SweepBackend:
             raise ValueError(f"unknown sweep backend {self.kind!r}; use 'local' or 'ray'")
 
 
+def chunks(xs: Sequence[Any], n: int) -> list[list[Any]]:
+    """``xs`` in at most ``n`` consecutive chunks of equal size (the last may be shorter): seeds per cell."""
+    k = max(1, -(-len(xs) // n))
+    return [list(xs[i : i + k]) for i in range(0, len(xs), k)]
+
+
 def run_cells(
     fn: Callable[..., Any],
     cells: Sequence[dict[str, Any]],

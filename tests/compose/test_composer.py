@@ -8,9 +8,9 @@ import pytest
 
 from skillweave.compose import Composer, ComposerConfig, NoApplicableSkillError, Trace, plot_trace
 from skillweave.core import IdentityEncoder, InvalidInputError, KeyEncoder, Skill, SkillSpaceError, SkillStatus
-from skillweave.envs.random_walk import RandomWalkEnv
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
-from skillweave.skills.random_walk import make_thesis_skills
+from skillweave.tasks.random_walk.library import make_thesis_skills
 
 
 def rw_composer(n: int = 19, **cfg) -> Composer:

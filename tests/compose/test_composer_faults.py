@@ -12,9 +12,9 @@ import pytest
 from skillweave.compose import Composer, ComposerConfig, NoApplicableSkillError, Trace
 from skillweave.compose.baselines import SMDPQLearner, run_fixed_policy
 from skillweave.core import IdentityEncoder, InvalidInputError, Skill
-from skillweave.envs.random_walk import RandomWalkEnv
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
-from skillweave.skills.random_walk import make_thesis_skills
+from skillweave.tasks.random_walk.library import make_thesis_skills
 
 
 class _WalkWithoutSuccessKey(RandomWalkEnv):

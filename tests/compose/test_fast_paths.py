@@ -9,7 +9,7 @@ import pytest
 from skillweave.compose.composer import _end_stats, _is_batchable
 from skillweave.core.interfaces import BatchableDynamics
 from skillweave.core.skill import _as_space_sample, _has_non_finite, _in_space
-from skillweave.skills.random_walk import RandomWalkDynamics
+from skillweave.tasks.random_walk.library import RandomWalkDynamics
 
 
 class _Batched:
@@ -100,7 +100,7 @@ def test_end_stats_match_numpy() -> None:
 
 def test_smdp_greedy_matches_numpy_rule() -> None:
     from skillweave.compose.baselines import SMDPQLearner
-    from skillweave.skills.random_walk import make_thesis_skills
+    from skillweave.tasks.random_walk.library import make_thesis_skills
 
     learner = SMDPQLearner(6, make_thesis_skills(4))
     table = np.random.default_rng(0).integers(-3, 1, size=(6, 5)).astype(float)  # many ties

@@ -11,9 +11,9 @@ import pytest
 from skillweave.compose import ComposedSkill, Composer, ComposerConfig, run_activation
 from skillweave.core import IdentityEncoder, Skill, SkillStatus
 from skillweave.dynamics import ExplorationSchedule, RetrievalModel, collect_activations
-from skillweave.envs.random_walk import RandomWalkEnv
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
-from skillweave.skills.random_walk import RandomWalkDynamics, make_thesis_skills
+from skillweave.tasks.random_walk.library import RandomWalkDynamics, make_thesis_skills
 
 N = 10
 

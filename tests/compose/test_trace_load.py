@@ -11,9 +11,9 @@ import pytest
 from skillweave.cli import main
 from skillweave.compose import Composer, ComposerConfig, Trace
 from skillweave.core import IdentityEncoder, InvalidInputError
-from skillweave.envs.random_walk import RandomWalkEnv
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
-from skillweave.skills.random_walk import make_thesis_skills
+from skillweave.tasks.random_walk.library import make_thesis_skills
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,9 @@ from __future__ import annotations
 import gymnasium as gym
 
 _ENVS = {
-    "skillweave/RandomWalk-v0": "skillweave.envs.random_walk:RandomWalkEnv",
-    "skillweave/StageTask-v0": "skillweave.envs.stage_task:StageTaskEnv",
+    # tasks' own environments, by entry-point string (no import: envs sits below tasks)
+    "skillweave/RandomWalk-v0": "skillweave.tasks.random_walk.env:RandomWalkEnv",
+    "skillweave/StageTask-v0": "skillweave.tasks.stage.env:StageTaskEnv",
     "skillweave/GearAssembly-v0": "skillweave.envs.gear_assembly:GearAssemblyEnv",
     "skillweave/Navigation2D-v0": "skillweave.envs.navigation2d:Navigation2DEnv",
 }

@@ -17,12 +17,10 @@ from rich.table import Table
 
 from skillweave.compose import Composer, ComposerConfig, plot_trace
 from skillweave.compose.baselines import SMDPQConfig, SMDPQLearner, run_fixed_policy
-from skillweave.core import IdentityEncoder
 from skillweave.core.results import SeedSplit, rate_with_interval, seed_ranges, write_results
-from skillweave.envs.random_walk import RandomWalkEnv
-from skillweave.scoring.oracle import ProgressOracle
-from skillweave.skills.random_walk import THESIS_SKILLS, make_thesis_skills
-from skillweave.sweep import SweepBackend, run_cells
+from skillweave.sweep import SweepBackend, chunks, run_cells
+from skillweave.tasks.random_walk import THESIS_SKILLS, RandomWalkEnv, make_thesis_skills, oracle_composer
+from skillweave.tasks.random_walk.figures import plot_baselines, plot_heatmap
 
 NAME = "random-walk"
 # Seeds the development runs looked at (the pre-issue-17 defaults, offset 0: walk19 0-199, heatmap 1000-1049,
@@ -88,14 +86,10 @@ def seed_split(cfg: Config) -> SeedSplit:
 
 def composer_for(n_states: int, dyn_noise: float, goal_noise: float, seed: int, cfg: Config) -> Composer:
     """The Eq. 10 composer over the five thesis controllers with noisy oracle models."""
-    scorer = ProgressOracle(1, n_states + 1, noise=goal_noise, rng=np.random.default_rng([seed, 1]))
-    return Composer(
-        make_thesis_skills(n_states, dyn_noise),
-        scorer,
-        IdentityEncoder(),
-        ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
-                       max_steps_per_activation=cfg.max_steps_per_activation),
-    )
+    return oracle_composer(n_states, dyn_noise, goal_noise, seed,
+                           ComposerConfig(horizon=cfg.horizon, n_samples=cfg.n_samples,
+                                          max_activations=cfg.max_activations,
+                                          max_steps_per_activation=cfg.max_steps_per_activation))
 
 
 def composed_cell(n_states: int, dyn_noise: float, goal_noise: float, seeds: list[int],
@@ -108,8 +102,8 @@ def composed_cell(n_states: int, dyn_noise: float, goal_noise: float, seeds: lis
     return out
 
 
-def _acts(chunks: list[list[tuple[int, bool]]]) -> np.ndarray:
-    return np.array([a for c in chunks for a, _ in c], dtype=float)
+def _acts(cells: list[list[tuple[int, bool]]]) -> np.ndarray:
+    return np.array([a for c in cells for a, _ in c], dtype=float)
 
 
 def baseline_cell(n_states: int, mode: str, seeds: list[int], cfg: Config) -> list[tuple[int, bool]]:
@@ -159,11 +153,11 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     # -- 19-state walk: Fig 16 ----------------------------------------------------------------------------
     split = seed_split(cfg)
     seeds19 = split.roles["walk19"]
-    chunks = _chunk(seeds19, 8)
+    seed_chunks = chunks(seeds19, 8)
     noisy = run_cells(composed_cell, [dict(n_states=19, dyn_noise=cfg.walk19_noise, goal_noise=cfg.walk19_noise,
-                                           seeds=c, cfg=cfg) for c in chunks], backend, "walk19 noisy")
+                                           seeds=c, cfg=cfg) for c in seed_chunks], backend, "walk19 noisy")
     clean = run_cells(composed_cell, [dict(n_states=19, dyn_noise=0.0, goal_noise=0.0, seeds=c, cfg=cfg)
-                                      for c in chunks], backend, "walk19 clean")
+                                      for c in seed_chunks], backend, "walk19 clean")
     acts19, acts19_clean = _acts(noisy), _acts(clean)
     trace = composer_for(19, cfg.walk19_noise, cfg.walk19_noise, cfg.seed, cfg).run(RandomWalkEnv(19), seed=cfg.seed)
     trace.to_json(out_dir / f"{NAME}-fig16-trace.json")
@@ -180,7 +174,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     res = run_cells(composed_cell, cells, backend, f"walk{N} heatmap")
     mean_grid = np.array([_acts([r]).mean() for r in res]).reshape(len(grid), len(grid))
     median_grid = np.array([np.median(_acts([r])) for r in res]).reshape(len(grid), len(grid))
-    _plot_heatmap(mean_grid, grid, out_dir / f"{NAME}-fig17.png", N, cfg.heatmap_seeds)
+    plot_heatmap(mean_grid, grid, out_dir / f"{NAME}-fig17.png", N, cfg.heatmap_seeds)
     durations["heatmap"] = time.perf_counter() - t1
     walk100_mean = float(mean_grid[0, 0])
 
@@ -202,7 +196,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
             "n_training_seeds": 0,  # nothing is trained: fixed selection rules
         }
     composed_b = run_cells(composed_cell, [dict(n_states=N, dyn_noise=0.0, goal_noise=0.0, seeds=c, cfg=cfg)
-                                           for c in _chunk(b_seeds, 8)], backend, "composed")
+                                           for c in chunks(b_seeds, 8)], backend, "composed")
     composed_acts = _acts(composed_b)
     composed_ok = [ok for c in composed_b for _, ok in c]
     baselines["composed_eq10"] = {"mean_activations": float(composed_acts.mean()),
@@ -219,7 +213,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     matched = [r["episodes_to_match"] for r in sres]
     final = [r["curve"][-1][1] for r in sres]
     durations["smdp_q"] = time.perf_counter() - t3
-    _plot_baselines(baselines, sres, target, out_dir / f"{NAME}-baselines.png")
+    plot_baselines(baselines, sres, target, out_dir / f"{NAME}-baselines.png")
     durations["total"] = time.perf_counter() - t0
 
     results = {
@@ -268,69 +262,11 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     return results
 
 
-def _chunk(xs: list[int], n: int) -> list[list[int]]:
-    k = max(1, int(np.ceil(len(xs) / n)))
-    return [xs[i : i + k] for i in range(0, len(xs), k)]
-
-
 def _median_or_none(xs: list[int | None]) -> float | None:
     vals = [x for x in xs if x is not None]
     if len(vals) * 2 <= len(xs):  # fewer than half matched: report no match
         return None
     return float(np.median([x if x is not None else np.inf for x in xs]))
-
-
-def _plot_heatmap(grid_vals: np.ndarray, grid: list[float], path: Path, n_states: int, n_seeds: int) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.2, 5.2))
-    im = ax.imshow(grid_vals, cmap="magma_r", origin="upper")
-    ax.set_xticks(range(len(grid)), [f"{g:.2f}" for g in grid])
-    ax.set_yticks(range(len(grid)), [f"{g:.2f}" for g in grid])
-    ax.set_xlabel("goal-score noise q")
-    ax.set_ylabel("dynamics noise p")
-    for i in range(len(grid)):
-        for j in range(len(grid)):
-            v = grid_vals[i, j]
-            ax.text(j, i, f"{v:.0f}", ha="center", va="center", fontsize=7,
-                    color="white" if v > grid_vals.mean() else "black")
-    fig.colorbar(im, ax=ax, label="controller activations to reach the goal")
-    ax.set_title(f"Fig 17: {n_states}-state walk, mean of {n_seeds} seeds per cell")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def _plot_baselines(baselines: dict, smdp: list[dict], target: float, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
-    names = list(baselines)
-    vals = [baselines[n]["mean_activations"] for n in names]
-    a.barh(names, vals, color=["tab:red" if n == "composed_eq10" else "tab:gray" for n in names])
-    for i, n in enumerate(names):
-        a.text(vals[i], i, f" {vals[i]:.1f} ({baselines[n]['success_rate']:.0%})", va="center", fontsize=8)
-    a.set_xscale("log")
-    a.set_xlabel("mean activations (success rate), log scale")
-    a.set_title("100-state walk, noise-free")
-    for r in smdp:
-        xs, ys = zip(*r["curve"])
-        b.plot(xs, ys, alpha=0.7)
-    b.axhline(target, color="tab:red", linestyle="--", label="composer x 1.05")
-    b.set_yscale("log")
-    b.set_xlabel("SMDP Q-learning training episodes")
-    b.set_ylabel("greedy mean activations")
-    b.legend()
-    b.set_title("options baseline must learn what Eq. 10 plans")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
 
 
 def _print_summary(r: dict[str, Any]) -> None:

@@ -1,8 +1,8 @@
-"""Skill libraries: plan-playing, DMP, motion-planning, neural, random-walk, gear and LfII skills, and the
+"""Skill libraries: plan-playing, DMP, motion-planning, neural, gear and LfII skills, and the
 specification guard.
 
 The two chapter bridges are importable from here; they are loaded on first use so that importing one
-light skill module (``skillweave.skills.random_walk``) does not pull in torch through ``specify``.
+light skill module does not pull in torch through ``specify``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillweave.skills.random_walk import RandomWalkDynamics
+from skillweave.tasks.random_walk.library import RandomWalkDynamics
 
 
 def _array_loop(dyn: RandomWalkDynamics, states, n_steps, n_samples, rng):

@@ -3,7 +3,7 @@ import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 import skillweave.envs  # noqa: F401  (registers the ids)
-from skillweave.envs.stage_task import IMAGE_KEY, NOMINAL_SLOT, STATE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
+from skillweave.tasks.stage import IMAGE_KEY, NOMINAL_SLOT, STATE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
 
 
 def test_passes_gymnasium_checker_and_is_registered():

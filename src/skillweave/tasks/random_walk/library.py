@@ -14,7 +14,10 @@ from typing import Literal
 import gymnasium as gym
 import numpy as np
 
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.core import IdentityEncoder
 from skillweave.core.skill import Skill
+from skillweave.scoring.oracle import ProgressOracle
 
 Direction = Literal["right", "left", "random"]
 
@@ -85,7 +88,7 @@ class RandomWalkDynamics:
 
     def _sample_one(self, pos: float, n_steps: int, rng: np.random.Generator) -> np.ndarray:
         """:meth:`sample` for one state and one sample with Python floats: the same draws from ``rng`` in
-        the same order, so the same predictions bit for bit (tests/skills/test_random_walk_fast.py checks it
+        the same order, so the same predictions bit for bit (tests/tasks/test_random_walk_fast.py checks it
         against the array loop), without the per-step NumPy calls on (1, 1) arrays."""
         goal = float(self.n_states + 1)
         cp = self.continue_prob
@@ -149,3 +152,11 @@ class RandomWalkSkill(Skill):
 def make_thesis_skills(n_states: int, dynamics_noise: float = 0.0) -> list[RandomWalkSkill]:
     """The five controllers of §3.4.1 for an ``n_states`` walk."""
     return [RandomWalkSkill(spec, n_states, dynamics_noise) for spec in THESIS_SKILLS]
+
+
+def oracle_composer(n_states: int, dyn_noise: float, goal_noise: float, seed: int,
+                    config: ComposerConfig) -> Composer:
+    """The Eq. 10 composer over the five thesis controllers with noisy oracle models: dynamics noise p
+    (``dyn_noise``) and goal-score noise q (``goal_noise``, drawn from ``default_rng([seed, 1])``)."""
+    scorer = ProgressOracle(1, n_states + 1, noise=goal_noise, rng=np.random.default_rng([seed, 1]))
+    return Composer(make_thesis_skills(n_states, dyn_noise), scorer, IdentityEncoder(), config)

@@ -21,8 +21,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from skillweave.core.episode import Episode
-
 STATE_KEY = "observation.state"
 IMAGE_KEY = "observation.images.top"
 NOMINAL_SLOT = np.array([0.75, 0.45])
@@ -141,98 +139,3 @@ class StageTaskEnv(gym.Env):
     def _obs(self) -> dict[str, np.ndarray]:
         state = np.array([*self.gripper, *self.block, float(self.held)])
         return {STATE_KEY: state, IMAGE_KEY: self.render()}
-
-
-@dataclass(frozen=True)
-class DemonstratorConfig:
-    """Scripted demonstrator: per-stage speed fractions drawn from ``speed_range`` and random pauses,
-    so demonstrations of the same task have different lengths and are not time-aligned.
-
-    Args:
-        arc_height: the transport path bulges this far above the straight line (the DMP learns the shape).
-        pause_prob: per-step probability of a pause of 1-4 idle frames.
-    """
-
-    speed_range: tuple[float, float] = (0.35, 1.0)
-    arc_height: float = 0.15
-    pause_prob: float = 0.04
-
-
-def transport_waypoints(start: np.ndarray, goal: np.ndarray, arc_height: float, n: int) -> np.ndarray:
-    """The demonstrated transport path: an arc from ``start`` to ``goal``, shape (n, 2)."""
-    s = np.linspace(0.0, 1.0, n)[:, None]
-    line = start + s * (goal - start)
-    return line + np.array([0.0, arc_height]) * np.sin(np.pi * s)
-
-
-def demonstrate(
-    env: StageTaskEnv,
-    rng: np.random.Generator,
-    config: DemonstratorConfig | None = None,
-    seed: int | None = None,
-    stages: tuple[str, ...] = ("reach", "transport", "insert"),
-    options: dict[str, Any] | None = None,
-) -> Episode:
-    """Run the scripted demonstrator (privileged: it sees the slot) and record an :class:`Episode`.
-
-    Features: ``observation.state``, ``observation.images.top``, ``action`` (the action taken at each
-    frame; the final frame repeats a zero action), ``stage`` (0 reach, 1 transport, 2 insert).
-    """
-    cfg = config or DemonstratorConfig()
-    obs, _ = env.reset(seed=seed, options=options)
-    e = env
-    v = env.config.max_speed
-    frames: list[dict[str, np.ndarray]] = []
-
-    def record(action: np.ndarray, stage: int) -> bool:
-        nonlocal obs
-        frames.append(
-            {
-                STATE_KEY: obs[STATE_KEY],
-                IMAGE_KEY: obs[IMAGE_KEY],
-                "action": action.astype(np.float32),
-                "stage": np.array(stage, np.int64),
-            }
-        )
-        obs, _, term, trunc, _ = env.step(action)
-        return term or trunc
-
-    def go(target: np.ndarray, speed: float, grip: float, stage: int) -> bool:
-        while True:
-            d = target - e.gripper
-            if np.abs(d).max() < 1e-6:
-                return False
-            if rng.random() < cfg.pause_prob:
-                for _ in range(int(rng.integers(1, 5))):
-                    if record(np.array([0.0, 0.0, grip]), stage):
-                        return True
-            step = d / max(np.abs(d).max(), 1e-9) * min(np.abs(d).max(), speed * v)
-            if record(np.array([*(step / v), grip]), stage):
-                return True
-
-    done = False
-    if "reach" in stages and not done:
-        done = go(e.block.copy(), rng.uniform(*cfg.speed_range), 1.0, 0)
-        done = done or record(np.array([0.0, 0.0, 1.0]), 0)  # grasp
-    if "transport" in stages and not done:
-        speed = rng.uniform(*cfg.speed_range)
-        path = transport_waypoints(e.gripper.copy(), NOMINAL_SLOT, cfg.arc_height, 12)[1:]
-        for wp in path:
-            done = go(wp, speed, 1.0, 1)
-            if done:
-                break
-    if "insert" in stages and not done:
-        done = go(e.slot.copy(), rng.uniform(*cfg.speed_range), 1.0, 2)
-    frames.append(
-        {
-            STATE_KEY: obs[STATE_KEY],
-            IMAGE_KEY: obs[IMAGE_KEY],
-            "action": np.zeros(3, np.float32),
-            "stage": np.array(frames[-1]["stage"] if frames else 0),
-        }
-    )
-    feats = {k: np.stack([f[k] for f in frames]) for k in frames[0]}
-    return Episode(
-        feats,
-        {"seed": seed, "success": bool(np.abs(e.block - e.slot).max() < env.config.tolerance), "slot": e.slot.tolist()},
-    )

@@ -3,8 +3,8 @@ import numpy as np
 from gymnasium.utils.env_checker import check_env
 
 import skillweave.envs  # noqa: F401  (registration)
-from skillweave.envs.random_walk import RandomWalkEnv
-from skillweave.skills.random_walk import RandomWalkDynamics
+from skillweave.tasks.random_walk.env import RandomWalkEnv
+from skillweave.tasks.random_walk.library import RandomWalkDynamics
 
 
 def test_env_checker_and_registration():
