@@ -4,6 +4,7 @@ import numpy as np
 
 from skillweave.experiments import specifications as E
 from skillweave.sweep import SweepBackend
+from skillweave.tasks.specification_scenes import study as S
 
 
 def test_tiny_reproduction_writes_every_key(tmp_path):
@@ -71,8 +72,8 @@ def test_specification_model_beats_chance_on_held_out_paths():
 def test_links_over_seeds_tiny(tmp_path):
     from skillweave.experiments import specification_links as L
 
-    base = E.Config(seeds=1, n_train_scenes=2, n_test_scenes=2, model_steps=3, causal_steps=3, causal_z_per_scene=4,
-                    causal_permutations=50, causal_fits=1)
+    base = S.StudyConfig(n_train_scenes=2, n_test_scenes=2, model_steps=3, causal_steps=3, causal_z_per_scene=4,
+                         causal_permutations=50, causal_fits=1)
     res = L.run(L.Config(seeds=2, base=base), tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "specification-links.json").read_text())
     assert doc["seeds"]["evaluation"] == [21_000, 21_001] and (tmp_path / "table4_links_over_seeds.png").exists()
@@ -80,8 +81,8 @@ def test_links_over_seeds_tiny(tmp_path):
     for when in ("before", "after"):
         sm = res["summary"][when]
         assert sm["n_training_seeds"] == 2 and sm["recovered_rate"] == sm["recovered"] / 2
-        for t in E.TYPES:
-            for o in E.ITEMS:  # the fraction of data sets with a link, inside its Wilson interval over 2 sets
+        for t in S.TYPES:
+            for o in S.ITEMS:  # the fraction of data sets with a link, inside its Wilson interval over 2 sets
                 lo, hi = sm["link_rate_wilson95"][t][o]
                 assert lo <= sm["link_rate"][t][o] <= hi and hi - lo > 0.3
     # what the confound analysis and the queries rest on, on each data set: the simulated users' answers follow
@@ -98,12 +99,12 @@ def test_links_over_seeds_tiny(tmp_path):
 def test_surrogate_fits_train_causal_steps_and_reuse_only_a_matching_first_fit():
     from skillweave.specify.model import SpecificationModel
 
-    cfg = E.Config(n_train_scenes=2, n_test_scenes=1, model_steps=2, causal_steps=3, causal_fits=2)
-    train, _ = E.tabletop_data(1000, cfg)
-    first = SpecificationModel(E.model_config(0, "full", cfg)).fit(train.all())
-    ens = E.fit_surrogate(train.all(), cfg, first=first)
+    cfg = S.StudyConfig(n_train_scenes=2, n_test_scenes=1, model_steps=2, causal_steps=3, causal_fits=2)
+    train, _ = S.tabletop_data(1000, cfg)
+    first = SpecificationModel(S.model_config(0, "full", cfg)).fit(train.all())
+    ens = S.fit_surrogate(train.all(), cfg, first=first)
     # the main model trained model_steps: Table 4's surrogate refits every member with causal_steps
     assert [m.cfg.steps for m in ens.models] == [3, 3] and all(m is not first for m in ens.models)
     assert [m.cfg.seed for m in ens.models] == [cfg.seed, cfg.seed + 100]
     cfg.causal_steps = 2
-    assert E.fit_surrogate(train.all(), cfg, first=first).models[0] is first
+    assert S.fit_surrogate(train.all(), cfg, first=first).models[0] is first

@@ -17,28 +17,31 @@ from pathlib import Path
 import numpy as np
 
 from skillweave.core.results import SeedSplit, rate_with_interval, write_results
-from skillweave.experiments import specifications as spec
+from skillweave.specify.causal import twin_rng
 from skillweave.sweep import SweepBackend, run_cells
+from skillweave.tasks.specification_scenes import study
+from skillweave.tasks.specification_scenes.causal import causal_table
 
 NEAR = 0.04  # "a path near an item": within the users' clearance (table units)
 
 
 @dataclass
 class Config:
-    """Data randomisations seed_offset, seed_offset + 1, ...; the rest as in the ``specifications`` reproduction.
+    """Data randomisations seed_offset, seed_offset + 1, ...; the study's settings (``base``) as in the
+    ``specifications`` reproduction.
 
     Design seeds: the ``specifications`` reproduction's (the 1200 surrogate steps were chosen on data seed 0, the
     query protocol on 0 and 1000-1008; the pre-issue-17 runs were on 1000-1009).
     """
 
     seeds: int = 10
-    seed_offset: int = spec.FIG28_OFFSET
-    design_seeds: tuple[int, ...] = spec.DESIGN_SEEDS
-    base: spec.Config = field(default_factory=spec.Config)
+    seed_offset: int = study.FIG28_OFFSET
+    design_seeds: tuple[int, ...] = study.DESIGN_SEEDS
+    base: study.StudyConfig = field(default_factory=study.StudyConfig)
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    base = spec.make_config(quick, None)
+    base = study.StudyConfig(**study.QUICK_STUDY) if quick else study.StudyConfig()
     cfg = Config(seeds=2 if quick else 10, base=base)
     if seeds is not None:
         cfg.seeds = seeds
@@ -62,15 +65,15 @@ def seed_cell(seed: int, cfg: Config) -> dict:
     torch.set_num_threads(1)
     t0 = time.perf_counter()
     c = replace(cfg.base, seed=seed)
-    train, test = spec.tabletop_data(seed, c)
+    train, test = study.tabletop_data(seed, c)
     rng = np.random.default_rng(seed)
-    again = spec.twin_rng(rng)
-    before = spec.causal_table(spec.fit_surrogate(train.all(), c), test, c, None, rng)
-    data, asked = spec.answer_queries(train, c)
-    after = spec.causal_table(spec.fit_surrogate(data, c), test, c, None, again)
+    again = twin_rng(rng)
+    before = causal_table(study.fit_surrogate(train.all(), c), test, c, None, rng)
+    data, asked = study.answer_queries(train, c)
+    after = causal_table(study.fit_surrogate(data, c), test, c, None, again)
     keep = ("links", "effect", "effect_members", "p_values", "recovered")
     overlap = near_item_overlap(train.scenes, train.all(), NEAR)
-    confound = {t: {o: [overlap[t][o]["n"], overlap[t][o]["valid"]] for o in spec.ITEMS} for t in spec.TYPES}
+    confound = {t: {o: [overlap[t][o]["n"], overlap[t][o]["valid"]] for o in study.ITEMS} for t in study.TYPES}
     return {"seed": seed, "before": {k: before[k] for k in keep}, "after": {k: after[k] for k in keep},
             "queries": asked, "near_item_valid": confound, "near_item_overlap": overlap,
             "seconds": time.perf_counter() - t0}
@@ -81,15 +84,15 @@ def _plot(summary: dict, cells: list[dict], out_dir: Path) -> None:
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), gridspec_kw={"width_ratios": [1, 1, 1.3]})
     for ax, when in zip(axes[:2], ("before", "after")):
-        mat = np.array([[summary[when]["link_rate"][t][o] for o in spec.ITEMS] for t in spec.TYPES])
+        mat = np.array([[summary[when]["link_rate"][t][o] for o in study.ITEMS] for t in study.TYPES])
         ax.imshow(mat, cmap="Greys", vmin=0, vmax=1.6)
-        for r, t in enumerate(spec.TYPES):
-            for k, o in enumerate(spec.ITEMS):
-                want = spec.EXPECTED_LINKS[t][o]
+        for r, t in enumerate(study.TYPES):
+            for k, o in enumerate(study.ITEMS):
+                want = study.EXPECTED_LINKS[t][o]
                 ax.text(k, r, f"{mat[r, k]:.0%}" + (" ✓" if want else ""), ha="center", va="center",
                         color="black")
-        ax.set_xticks(range(len(spec.ITEMS)), spec.ITEMS)
-        ax.set_yticks(range(len(spec.TYPES)), spec.TYPES)
+        ax.set_xticks(range(len(study.ITEMS)), study.ITEMS)
+        ax.set_yticks(range(len(study.TYPES)), study.TYPES)
         n_rec = summary[when]["recovered"]
         ax.set_title(f"links found, {when} queries\n(structure recovered in {n_rec}/{len(cells)} data sets; ✓ = true)",
                      fontsize=10)
@@ -124,20 +127,20 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict:
     summary: dict = {}
     for when in ("before", "after"):
         summary[when] = {
-            "link_rate": {t: {o: float(np.mean([c[when]["links"][t][o] for c in cells])) for o in spec.ITEMS}
-                          for t in spec.TYPES},
-            "effect_mean": {t: {o: float(np.mean([c[when]["effect"][t][o] for c in cells])) for o in spec.ITEMS}
-                            for t in spec.TYPES},
+            "link_rate": {t: {o: float(np.mean([c[when]["links"][t][o] for c in cells])) for o in study.ITEMS}
+                          for t in study.TYPES},
+            "effect_mean": {t: {o: float(np.mean([c[when]["effect"][t][o] for c in cells])) for o in study.ITEMS}
+                            for t in study.TYPES},
             "recovered": int(sum(c[when]["recovered"] for c in cells)),
             # over data sets: the fraction with a link (or recovered), with its 95% Wilson interval
             "link_rate_wilson95": {t: {o: rate_with_interval(sum(c[when]["links"][t][o] for c in cells),
                                                              len(cells))["success_rate_wilson95"]
-                                       for o in spec.ITEMS} for t in spec.TYPES},
+                                       for o in study.ITEMS} for t in study.TYPES},
             **rate_with_interval(sum(c[when]["recovered"] for c in cells), len(cells), "recovered_rate"),
             "n_training_seeds": len(cells),
         }
     _plot(summary, cells, out_dir)
-    results = {"summary": summary, "per_seed": cells, "expected_links": spec.EXPECTED_LINKS,
+    results = {"summary": summary, "per_seed": cells, "expected_links": study.EXPECTED_LINKS,
                "queries_settings": cells[0]["queries"]["settings"] if cells else None}
     write_results(out_dir, "specification-links", results, config=asdict(config), seeds=split.to_json(),
                   durations={"wall": time.perf_counter() - t0,

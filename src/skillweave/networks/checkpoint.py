@@ -1,7 +1,16 @@
 """Checkpoints as ``config.json`` + ``model.safetensors`` (never pickles), with clear mismatch errors.
 
-Integrity: ``config.json`` stores the sha256 of ``model.safetensors`` (and of ``normalization.json`` for
-:func:`save_model`); loading recomputes them, so a truncated or bit-flipped file is an
+One contract for every model: a :class:`Checkpointable` subclass names its ``kind`` (``class
+GoalScoreEstimator(Checkpointable, kind="GoalScoreEstimator")``), says what it stores
+(:meth:`~Checkpointable.checkpoint_data`: the JSON settings, the tensors and, if it has any, its
+normalisation statistics) and how to rebuild itself from a verified :class:`Checkpoint`
+(:meth:`~Checkpointable.from_checkpoint`, which checks the statistics against the model's dimensions);
+``save(dir)`` / ``load(dir)`` are the base's. :func:`load_checkpoint` reads ``config.json``'s ``kind`` and
+dispatches to the registered class, so a folder of checkpoints loads without knowing what each holds.
+
+Layout: ``config.json`` (``kind``, the model's settings, content hashes), ``model.safetensors`` and, for
+models with input statistics, ``normalization.json``. Integrity: ``config.json`` stores the sha256 of
+``model.safetensors`` (and of ``normalization.json``); loading recomputes them, so a truncated or bit-flipped file is an
 :class:`InvalidInputError` naming it rather than NaN outputs. Checkpoints written before the hashes
 existed load with a warning. Every floating-point tensor must be finite. ``config.json`` is written
 last and atomically: it is the commit point of a save.
@@ -11,12 +20,15 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib
 import json
 import os
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
+import numpy as np
 import torch
 from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
@@ -78,10 +90,10 @@ def save_checkpoint(directory: str | Path, kind: str, config: dict[str, Any], te
     return d
 
 
-def load_checkpoint(
+def read_checkpoint(
     directory: str | Path, kind: str, untyped_ok: bool = False
 ) -> tuple[dict[str, Any], dict[str, torch.Tensor]]:
-    """Read a checkpoint written by :func:`save_checkpoint`.
+    """Read a checkpoint written by :func:`save_checkpoint`: ``(config, tensors)``.
 
     Checks the files exist, ``kind`` matches, the weights file's sha256 matches ``config.json`` and every
     floating-point tensor is finite; each failure is an :class:`InvalidInputError` naming the file.
@@ -146,12 +158,10 @@ def save_model(
     directory: str | Path, kind: str, config: Any, tensors: dict[str, torch.Tensor], normalization: Any, **extra: Any
 ) -> Path:
     """Checkpoint a model with a dataclass ``config``: ``config.json`` (config + ``extra``),
-    ``model.safetensors``, and its JSON-able ``normalization`` stats in ``normalization.json`` beside them."""
-    d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
-    _write_atomic(d / NORMALIZATION_FILE, json.dumps(normalization, indent=2))
-    extra = {**extra, NORMALIZATION_HASH_KEY: file_sha256(d / NORMALIZATION_FILE)}
-    return save_checkpoint(d, kind, {"config": dataclasses.asdict(config), **extra}, tensors)
+    ``model.safetensors``, and its JSON-able ``normalization`` stats in ``normalization.json`` beside them
+    (the :class:`Checkpointable` layout, for models not yet on the base)."""
+    return write_checkpoint(directory, kind, CheckpointData({"config": dataclasses.asdict(config), **extra},
+                                                            tensors, normalization))
 
 
 def load_model(
@@ -162,13 +172,198 @@ def load_model(
     Unknown or missing config fields, a missing, corrupt or changed ``normalization.json`` raise
     InvalidInputError; the stats' contents are checked by the model (``FeatureNormalizer.from_dict``).
     """
+    ckpt = open_checkpoint(directory, kind, normalization=True)
+    config = ckpt.settings(config_cls)
+    extra = {k: v for k, v in ckpt.config.items() if k != "config"}
+    return config, extra, ckpt.tensors, ckpt.normalization
+
+
+# -- the one contract: Checkpointable + a kind registry ----------------------------------------------------
+@dataclass
+class CheckpointData:
+    """What a model stores: ``config`` (JSON-able settings, written at the top level of ``config.json``
+    beside ``kind``), ``tensors`` (``model.safetensors``) and ``normalization`` (JSON-able input
+    statistics for ``normalization.json``; ``None``: the model has none)."""
+
+    config: dict[str, Any]
+    tensors: dict[str, torch.Tensor]
+    normalization: Any = None
+
+
+@dataclass
+class Checkpoint:
+    """A checkpoint read back and verified (files present, kind, content hashes, finite tensors).
+
+    ``config`` is ``config.json`` without ``kind`` and the hashes; ``normalization`` the parsed
+    ``normalization.json`` (``None`` for models without one). The helpers name the file in every error.
+    """
+
+    directory: Path
+    kind: str
+    config: dict[str, Any]
+    tensors: dict[str, torch.Tensor]
+    normalization: Any = None
+
+    def settings(self, config_cls: type[C], key: str | None = "config") -> C:
+        """``config_cls(**config[key])`` (``key=None``: the whole top-level config); unknown or missing
+        settings are an :class:`InvalidInputError` naming ``config.json``."""
+        raw = self.config if key is None else self.config.get(key)
+        try:
+            return config_cls(**raw)  # type: ignore[arg-type]
+        except (TypeError, KeyError) as e:
+            raise InvalidInputError(
+                f"{self.directory / CONFIG_FILE} has unknown or missing settings (a {self.kind}): {e}"
+            ) from e
+
+    def tensor(self, name: str, shape: tuple[int, ...]) -> torch.Tensor:
+        """Tensor ``name`` of ``model.safetensors``, which must have ``shape`` (what the config implies)."""
+        got = tuple(self.tensors[name].shape) if name in self.tensors else "missing"
+        if got != tuple(shape):
+            raise InvalidInputError(
+                f"{self.kind} checkpoint {self.directory}: config.json implies {name} of shape {tuple(shape)}, "
+                f"{WEIGHTS_FILE} has {got}"
+            )
+        return self.tensors[name]
+
+    def stat(self, key: str, n: int, positive: bool = False) -> np.ndarray:
+        """Statistic ``key`` of ``normalization.json``: ``n`` finite values (the model's dimension), all
+        > 0 with ``positive`` (a scale); float32 array, shape (n,)."""
+        norm = self.normalization if isinstance(self.normalization, dict) else {}
+        v = np.asarray(norm.get(key, []), np.float32)
+        if v.shape != (n,) or not np.isfinite(v).all() or (positive and (v <= 0).any()):
+            raise InvalidInputError(f"{self.directory}/{NORMALIZATION_FILE}: {key} must be {n} finite values"
+                                    f"{' > 0' if positive else ''}, got {v.tolist()[:6]}")
+        return v
+
+
+_KINDS: dict[str, type] = {}
+#: Kinds the library defines, by ``module:class``: :func:`load_checkpoint` imports a kind's module on first use,
+#: so a checkpoint loads in a process that has not imported its model yet.
+BUILTIN_KINDS: dict[str, str] = {
+    "GoalScoreEstimator": "skillweave.scoring.gse:GoalScoreEstimator",
+    "NeuralPolicy": "skillweave.skills.neural:NeuralPolicy",
+    "NeuralPolicyEnsemble": "skillweave.skills.neural:NeuralPolicyEnsemble",
+    "DMPModel": "skillweave.skills.dmp:DMPModel",
+    "SpecificationModel": "skillweave.specify.model:SpecificationModel",
+    "MLPDynamics": "skillweave.dynamics.mlp:MLPDynamics",
+    "MLPOutcomeModel": "skillweave.dynamics.outcome:MLPOutcomeModel",
+    "RetrievalModel": "skillweave.dynamics.retrieval:RetrievalModel",
+    "VAE": "skillweave.dynamics.vae:VAE",
+}
+
+
+def register_kind(kind: str, cls: type) -> None:
+    """Register ``cls`` (with a ``load(directory)`` classmethod) as the loader of checkpoints of ``kind``."""
+    known = _KINDS.get(kind)
+    if known is not None and known.__qualname__ != cls.__qualname__:
+        raise ValueError(f"checkpoint kind {kind!r} is already registered to {known.__module__}.{known.__qualname__}")
+    _KINDS[kind] = cls
+
+
+def checkpoint_kinds() -> list[str]:
+    """Every kind :func:`load_checkpoint` can load (registered or built in), sorted."""
+    return sorted(set(_KINDS) | set(BUILTIN_KINDS))
+
+
+def model_class(kind: str) -> type:
+    """The class that loads checkpoints of ``kind`` (importing a built-in kind's module if needed)."""
+    if kind not in _KINDS and kind in BUILTIN_KINDS:
+        module, name = BUILTIN_KINDS[kind].split(":")
+        cls = getattr(importlib.import_module(module), name)
+        _KINDS.setdefault(kind, cls)
+    if kind not in _KINDS:
+        raise InvalidInputError(
+            f"no model is registered for checkpoint kind {kind!r}; known: {', '.join(checkpoint_kinds())}"
+        )
+    return _KINDS[kind]
+
+
+def load_checkpoint(directory: str | Path, kind: str | None = None, untyped_ok: bool = False) -> Any:
+    """Load whatever model the checkpoint in ``directory`` holds: ``config.json``'s ``kind`` picks the class.
+
+    The older call ``load_checkpoint(directory, kind)`` still returns ``(config, tensors)`` as
+    :func:`read_checkpoint` does (with a ``DeprecationWarning``), so models not yet on
+    :class:`Checkpointable` keep working.
+    """
+    if kind is not None:
+        warnings.warn("load_checkpoint(directory, kind) is read_checkpoint(directory, kind); "
+                      "load_checkpoint(directory) loads the model", DeprecationWarning, stacklevel=2)
+        return read_checkpoint(directory, kind, untyped_ok)
     d = Path(directory)
-    meta, tensors = load_checkpoint(d, kind)
-    try:
-        config = config_cls(**meta.pop("config"))
-    except (TypeError, KeyError) as e:
-        raise InvalidInputError(f"{d / CONFIG_FILE} has unknown or missing {kind} settings: {e}") from e
-    if not (d / NORMALIZATION_FILE).is_file():
-        raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE} (normalisation stats)")
-    _check_hash(d / NORMALIZATION_FILE, meta, NORMALIZATION_HASH_KEY)
-    return config, meta, tensors, read_json(d / NORMALIZATION_FILE)
+    if not (d / CONFIG_FILE).is_file():
+        raise InvalidInputError(f"checkpoint {d} has no {CONFIG_FILE}")
+    config = read_json(d / CONFIG_FILE)
+    found = config.get("kind") if isinstance(config, dict) else None
+    if not isinstance(found, str):
+        raise InvalidInputError(f"{d / CONFIG_FILE} names no model kind (saved before kinds?); "
+                                "load it with its model class's load()")
+    return model_class(found).load(d)
+
+
+T = TypeVar("T", bound="Checkpointable")
+
+
+class Checkpointable:
+    """Base of every saved model: ``save(dir)`` / ``load(dir)`` through one format and the kind registry.
+
+    Subclasses pass ``kind="Name"`` in the class statement (registering it), implement
+    :meth:`checkpoint_data` and :meth:`from_checkpoint`, and set ``checkpoint_normalization = True`` when
+    they store input statistics (then ``normalization.json`` must exist and its hash match on load).
+    ``checkpoint_untyped_ok``: accept a ``config.json`` without ``kind`` (saved before kinds).
+    """
+
+    checkpoint_kind: ClassVar[str]
+    checkpoint_normalization: ClassVar[bool] = False
+    checkpoint_untyped_ok: ClassVar[bool] = False
+
+    def __init_subclass__(cls, kind: str | None = None, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if kind is not None:
+            cls.checkpoint_kind = kind
+            register_kind(kind, cls)
+
+    def checkpoint_data(self) -> CheckpointData:
+        """What :meth:`save` writes."""
+        raise NotImplementedError(f"{type(self).__name__} does not define checkpoint_data()")
+
+    @classmethod
+    def from_checkpoint(cls: type[T], checkpoint: Checkpoint) -> T:
+        """Rebuild the model from a verified checkpoint; check its statistics against its dimensions."""
+        raise NotImplementedError(f"{cls.__name__} does not define from_checkpoint()")
+
+    def save(self, directory: str | Path) -> Path:
+        """Write ``config.json`` (kind, settings, hashes), ``model.safetensors`` (+ ``normalization.json``)."""
+        return write_checkpoint(directory, self.checkpoint_kind, self.checkpoint_data())
+
+    @classmethod
+    def load(cls: type[T], directory: str | Path) -> T:
+        """Load a checkpoint of this class's kind; every mismatch is an :class:`InvalidInputError`."""
+        return cls.from_checkpoint(
+            open_checkpoint(directory, cls.checkpoint_kind, cls.checkpoint_normalization, cls.checkpoint_untyped_ok)
+        )
+
+
+def write_checkpoint(directory: str | Path, kind: str, data: CheckpointData) -> Path:
+    """Write ``data`` as a checkpoint of ``kind``: ``normalization.json`` first (if any), then the weights,
+    then ``config.json`` with both hashes (the commit point)."""
+    d = Path(directory)
+    d.mkdir(parents=True, exist_ok=True)
+    config = dict(data.config)
+    if data.normalization is not None:
+        _write_atomic(d / NORMALIZATION_FILE, json.dumps(data.normalization, indent=2))
+        config[NORMALIZATION_HASH_KEY] = file_sha256(d / NORMALIZATION_FILE)
+    return save_checkpoint(d, kind, config, data.tensors)
+
+
+def open_checkpoint(directory: str | Path, kind: str, normalization: bool = False,
+                    untyped_ok: bool = False) -> Checkpoint:
+    """Read and verify a checkpoint of ``kind`` (with ``normalization.json`` when ``normalization``)."""
+    d = Path(directory)
+    config, tensors = read_checkpoint(d, kind, untyped_ok)
+    stats = None
+    if normalization:
+        if not (d / NORMALIZATION_FILE).is_file():
+            raise InvalidInputError(f"checkpoint {d} has no {NORMALIZATION_FILE} (normalisation stats)")
+        _check_hash(d / NORMALIZATION_FILE, config, NORMALIZATION_HASH_KEY)
+        stats = read_json(d / NORMALIZATION_FILE)
+    return Checkpoint(d, kind, config, tensors, stats)

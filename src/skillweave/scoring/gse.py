@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +21,13 @@ from skillweave.core.episode import STATE, Episode, check_episodes
 from skillweave.core.interfaces import ScoreDistribution
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import MDNHead, make_encoder, mdn_nll
-from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import (
+    NORMALIZATION_FILE,
+    Checkpoint,
+    Checkpointable,
+    CheckpointData,
+    load_state_strict,
+)
 from skillweave.networks.normalization import FeatureNormalizer
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -99,7 +104,7 @@ class _GSENet(nn.Module):
 
 
 @dataclass
-class GoalScoreEstimator:
+class GoalScoreEstimator(Checkpointable, kind="GoalScoreEstimator"):
     """G(s): distribution over task progress of an observation; see module docstring.
 
     Use :meth:`fit` on demonstrations, then :meth:`score` (mixture mean, clipped to [0, 1]) or
@@ -204,25 +209,24 @@ class GoalScoreEstimator:
         """array, shape (N,): expected progress (mixture mean), clipped to [0, 1]."""
         return np.clip(self.distribution(inputs, batch_size).mean(), 0.0, 1.0)
 
-    # -- persistence ------------------------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json``, ``model.safetensors`` and ``normalization.json`` into ``directory``."""
+    # -- persistence: Checkpointable ------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """Settings and input shapes, the network's weights, per-feature normalisation stats."""
         if self.net is None:
             raise RuntimeError("nothing to save: the estimator is not trained")
-        return save_model(
-            directory,
-            "GoalScoreEstimator",
-            self.config,
+        return CheckpointData(
+            {"config": dataclasses.asdict(self.config), "frame_shapes": [list(n.frame_shape) for n in self.norms]},
             self.net.state_dict(),
             [n.to_dict() for n in self.norms],
-            frame_shapes=[list(n.frame_shape) for n in self.norms],
         )
 
     @classmethod
-    def load(cls, directory: str | Path) -> GoalScoreEstimator:
-        """Load a checkpoint written by :meth:`save`; a config that does not match the weights is an error."""
-        d = Path(directory)
-        cfg, _, tensors, stats = load_model(d, "GoalScoreEstimator", GSEConfig)
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> GoalScoreEstimator:
+        """One stats entry per feature key; a config that does not match the weights is an error."""
+        d, stats = checkpoint.directory, checkpoint.normalization
+        cfg = checkpoint.settings(GSEConfig)
         if not isinstance(stats, list):
             raise InvalidInputError(f"{d / NORMALIZATION_FILE} must hold a list of per-feature stats")
         norms = [FeatureNormalizer.from_dict(x, f"{d / NORMALIZATION_FILE} [{i}]") for i, x in enumerate(stats)]
@@ -231,7 +235,7 @@ class GoalScoreEstimator:
                 f"{d}: {NORMALIZATION_FILE} has stats for {len(norms)} features, config names {len(cfg.feature_keys)}"
             )
         net = _GSENet(cfg, norms)
-        load_state_strict(net, tensors, f"Goal Score Estimator checkpoint {d}")
+        load_state_strict(net, checkpoint.tensors, f"Goal Score Estimator checkpoint {d}")
         net.eval()
         return cls(cfg, norms, net)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -21,7 +20,7 @@ from movement_primitives.dmp import DMP
 
 from skillweave.core.interfaces import Dynamics
 from skillweave.core.validation import InvalidInputError, check_finite
-from skillweave.networks.checkpoint import load_checkpoint, save_checkpoint
+from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData
 from skillweave.skills.plan import PlanPlayingSkill
 
 
@@ -45,7 +44,7 @@ class DMPConfig:
     regularization: float = 1e-6
 
 
-class DMPModel:
+class DMPModel(Checkpointable, kind="DMPModel"):
     """A fitted DMP: ``fit`` demonstrations, then ``rollout(start, goal)``.
 
     Args:
@@ -103,8 +102,9 @@ class DMPModel:
             _, y = self._dmp.open_loop(step_function="rk4")
         return np.asarray(y, dtype=np.float64)
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` (forcing weights, demo start/goal)."""
+    # -- persistence: Checkpointable ------------------------------------------------------------------
+    def checkpoint_data(self) -> CheckpointData:
+        """``n_dims`` and settings; the forcing weights and the demonstrations' start / goal."""
         if not self.fitted:
             raise RuntimeError("nothing to save: the DMP is not fitted")
         t = {
@@ -112,29 +112,15 @@ class DMPModel:
             "demo_start": torch.from_numpy(self.demo_start.copy()),
             "demo_goal": torch.from_numpy(self.demo_goal.copy()),
         }
-        return save_checkpoint(
-            directory, "DMPModel", {"n_dims": self.n_dims, "config": dataclasses.asdict(self.config)}, t
-        )
+        return CheckpointData({"n_dims": self.n_dims, "config": dataclasses.asdict(self.config)}, t)
 
     @classmethod
-    def load(cls, directory: str | Path) -> DMPModel:
-        """Load a DMP written by :meth:`save`."""
-        meta, t = load_checkpoint(directory, "DMPModel")
-        m = cls(meta["n_dims"], DMPConfig(**meta["config"]))
-        w = t["weights"].numpy()
-        if w.shape != m._dmp.get_weights().shape:
-            raise InvalidInputError(
-                f"DMP checkpoint {directory}: weights have shape {w.shape}, config implies {m._dmp.get_weights().shape}"
-            )
-        for name in ("demo_start", "demo_goal"):
-            got = tuple(t[name].shape) if name in t else "missing"
-            if got != (m.n_dims,):
-                raise InvalidInputError(
-                    f"DMP checkpoint {directory}: {name} has shape {got}, "
-                    f"config n_dims={m.n_dims} implies ({m.n_dims},)"
-                )
-        m._dmp.set_weights(w)
-        m.demo_start, m.demo_goal = t["demo_start"].numpy(), t["demo_goal"].numpy()
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> DMPModel:
+        """Every tensor's shape is checked against ``n_dims`` and the settings."""
+        m = cls(int(checkpoint.config.get("n_dims", 0)), checkpoint.settings(DMPConfig))
+        m._dmp.set_weights(checkpoint.tensor("weights", m._dmp.get_weights().shape).numpy())
+        m.demo_start = checkpoint.tensor("demo_start", (m.n_dims,)).numpy()
+        m.demo_goal = checkpoint.tensor("demo_goal", (m.n_dims,)).numpy()
         m.fitted = True
         return m
 

@@ -8,6 +8,7 @@ Optionally a state vector (``state_key``) is concatenated to z.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,14 @@ from skillweave.networks import (
     mdn_nll,
     mdn_sample,
 )
-from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import (
+    CONFIG_FILE,
+    NORMALIZATION_FILE,
+    Checkpoint,
+    Checkpointable,
+    CheckpointData,
+    load_state_strict,
+)
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -109,7 +117,7 @@ class _PolicyNet(nn.Module):
         return self.mdn(self.trunk(z if state is None else torch.cat([z, state], 1)))
 
 
-class NeuralPolicy:
+class NeuralPolicy(Checkpointable, kind="NeuralPolicy"):
     """Behaviour-cloned image policy: :meth:`fit` on episodes, :meth:`act` on images, save/load.
 
     Args:
@@ -223,31 +231,38 @@ class NeuralPolicy:
         imgs = self.norms["image"].check(np.asarray(images), self.config.image_key)
         return self.net.encode(self.norms["image"].transform(imgs))[0].numpy()
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` + ``normalization.json``."""
+    # -- persistence: Checkpointable ------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """Settings, the network's weights and the image / action (/ state) normalisation stats."""
         if self.net is None:
             raise RuntimeError("nothing to save: the policy is not trained")
-        return save_model(
-            directory, "NeuralPolicy", self.config, self.net.state_dict(),
-            {k: v.to_dict() for k, v in self.norms.items()},
-        )
+        return CheckpointData({"config": dataclasses.asdict(self.config)}, self.net.state_dict(),
+                              {k: v.to_dict() for k, v in self.norms.items()})
 
     @classmethod
-    def load(cls, directory: str | Path) -> NeuralPolicy:
-        """Load a policy written by :meth:`save`; mismatched config and weights raise InvalidInputError."""
-        d = Path(directory)
-        cfg, _, tensors, stats = load_model(d, "NeuralPolicy", NeuralPolicyConfig)
-        pol = cls(cfg)
-        if not isinstance(stats, dict):
-            raise InvalidInputError(f"{d / NORMALIZATION_FILE} must map feature names to stats")
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> NeuralPolicy:
+        """Stats for exactly the features the config reads; mismatched config and weights raise."""
+        return cls._from_parts(checkpoint.settings(NeuralPolicyConfig), checkpoint.normalization,
+                               checkpoint.tensors, checkpoint.directory)
+
+    @classmethod
+    def _from_parts(cls, cfg: NeuralPolicyConfig, stats: Any, tensors: dict[str, torch.Tensor],
+                    d: Path, prefix: str = "") -> NeuralPolicy:
+        pol = NeuralPolicy(cfg)
+        want = {"image", "action"} | ({"state"} if cfg.state_key else set())
+        if not isinstance(stats, dict) or set(stats) != want:
+            got = sorted(stats) if isinstance(stats, dict) else type(stats).__name__
+            raise InvalidInputError(f"{d / NORMALIZATION_FILE} must map {sorted(want)} to stats, got {got}")
         pol.norms = {k: FeatureNormalizer.from_dict(v, f"{d / NORMALIZATION_FILE} [{k!r}]") for k, v in stats.items()}
         pol.net = pol._build()
-        load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}")
+        load_state_strict(pol.net, tensors, f"NeuralPolicy checkpoint {d}", prefix)
         pol.net.eval()
         return pol
 
 
-class NeuralPolicyEnsemble(NeuralPolicy):
+class NeuralPolicyEnsemble(NeuralPolicy, kind="NeuralPolicyEnsemble"):
     """K behaviour-cloned policies trained alike but from different seeds; acts on their mean action.
 
     BC policies trained alike from different seeds can differ much in closed loop (the gear insert with
@@ -287,20 +302,34 @@ class NeuralPolicyEnsemble(NeuralPolicy):
     def encode(self, images: np.ndarray) -> np.ndarray:
         return self.members[0].encode(images)
 
-    def save(self, directory: str | Path) -> Path:
-        """Each member to ``directory/member<i>``."""
-        d = Path(directory)
-        for i, m in enumerate(self.members):
-            m.save(d / f"member{i}")
-        return d
+    def checkpoint_data(self) -> CheckpointData:
+        """Every member's settings, weights (prefixed ``member<i>.``) and stats, in one checkpoint."""
+        parts = [m.checkpoint_data() for m in self.members]
+        tensors = {f"member{i}.{k}": v for i, p in enumerate(parts) for k, v in p.tensors.items()}
+        return CheckpointData({"members": [p.config["config"] for p in parts]}, tensors,
+                              [p.normalization for p in parts])
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> NeuralPolicyEnsemble:
+        d, members, stats = checkpoint.directory, checkpoint.config.get("members"), checkpoint.normalization
+        if not isinstance(members, list) or not members or not isinstance(stats, list) or len(stats) != len(members):
+            raise InvalidInputError(f"{d}: config.json must list the members' settings and {NORMALIZATION_FILE} "
+                                    "one stats entry per member")
+        policies = []
+        for i, raw in enumerate(members):
+            cfg = Checkpoint(d, checkpoint.kind, {"config": raw}, {}).settings(NeuralPolicyConfig)
+            policies.append(NeuralPolicy._from_parts(cfg, stats[i], checkpoint.tensors, d, f"member{i}."))
+        return cls(policies)
 
     @classmethod
     def load(cls, directory: str | Path) -> NeuralPolicyEnsemble:
-        """Load an ensemble written by :meth:`save`."""
+        """Load an ensemble; the older layout (one checkpoint per member in ``member<i>/``) still loads."""
         d = Path(directory)
+        if (d / CONFIG_FILE).is_file():
+            return super().load(d)
         paths = sorted(d.glob("member*"), key=lambda p: int(p.name[len("member"):]))
         if not paths:
-            raise InvalidInputError(f"{d} holds no ensemble members (member0, member1, ...)")
+            raise InvalidInputError(f"{d} holds no ensemble checkpoint ({CONFIG_FILE}) and no members (member0, ...)")
         return cls([NeuralPolicy.load(p) for p in paths])
 
 

@@ -63,6 +63,18 @@ class SurrogateEnsemble:
             raise InvalidInputError("a surrogate ensemble needs at least one model")
         self.models = list(models)
 
+    @classmethod
+    def fit(cls, data, configs: Sequence, first=None) -> SurrogateEnsemble:
+        """Fit one :class:`~skillweave.specify.model.SpecificationModel` per ``configs`` entry on ``data``;
+        ``first``: an already fitted model that stands for the first config (it is used only when it was
+        trained with as many steps as the configs, else it is fitted again with them)."""
+        from skillweave.specify.model import SpecificationModel  # torch, only where a fit is asked for
+
+        configs = list(configs)
+        fits = [first] if first is not None and configs and first.cfg.steps == configs[0].steps else []
+        fits += [SpecificationModel(c).fit(data) for c in configs[len(fits):]]
+        return cls(fits)
+
     def predict_members(self, images: np.ndarray, z: np.ndarray, user_type, scene: np.ndarray | None = None
                         ) -> np.ndarray:
         """Every member's p(valid); array, shape (n_members, n)."""
@@ -72,6 +84,13 @@ class SurrogateEnsemble:
                       ) -> np.ndarray:
         """The members' mean p(valid); array, shape (n,)."""
         return self.predict_members(images, z, user_type, scene).mean(0)
+
+
+def twin_rng(rng: np.random.Generator) -> np.random.Generator:
+    """A generator in ``rng``'s current state: a second analysis draws the same random paths as the first."""
+    twin = np.random.default_rng()
+    twin.bit_generator.state = rng.bit_generator.state
+    return twin
 
 
 def scene_means(p: np.ndarray, scene: np.ndarray, n_scenes: int) -> np.ndarray:

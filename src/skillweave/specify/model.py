@@ -17,7 +17,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -25,7 +24,7 @@ import torch
 from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
-from skillweave.networks.checkpoint import CONFIG_FILE, load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData, load_state_strict
 from skillweave.specify.bezier import bezier_path, fit_control_points
 
 VARIANTS = ("full", "ae", "classifier")
@@ -382,7 +381,7 @@ class SpecificationData:
                                  [*self.user_type, *user_type])
 
 
-class SpecificationModel:
+class SpecificationModel(Checkpointable, kind="SpecificationModel"):
     """Fit / predict / sample / edit / save / load around :class:`SpecificationNet`."""
 
     def __init__(self, cfg: SpecificationConfig) -> None:
@@ -659,27 +658,26 @@ class SpecificationModel:
         """Bz⁻¹: executable point sequence(s) of control point(s) z."""
         return bezier_path(z, np.array(self.cfg.start), np.array(self.cfg.goal), n_points)
 
-    # --- persistence -----------------------------------------------------------------------------------
-    def save(self, folder: str | Path) -> Path:
-        """Write ``config.json`` (with the weights' sha256) + ``model.safetensors`` into ``folder``."""
+    # --- persistence: Checkpointable -----------------------------------------------------------------
+    checkpoint_untyped_ok = True  # checkpoints from before kinds: config.json without one
+
+    def checkpoint_data(self) -> CheckpointData:
+        """The settings (flat, with the z_θ box) and the network's weights."""
         doc = asdict(self.cfg)
         doc["z_box"] = [self.z_low.tolist(), self.z_high.tolist()]
-        return save_checkpoint(folder, "SpecificationModel", doc, self.net.state_dict())
+        return CheckpointData(doc, self.net.state_dict())
 
     @classmethod
-    def load(cls, folder: str | Path) -> SpecificationModel:
-        """Inverse of :meth:`save`: checks the weights' hash, finiteness and every tensor's shape."""
-        folder = Path(folder)
-        doc, tensors = load_checkpoint(folder, "SpecificationModel", untyped_ok=True)
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> SpecificationModel:
+        """Settings of older checkpoints get the defaults they were trained with; every tensor's shape is
+        checked against the settings."""
+        doc = dict(checkpoint.config)
         box = doc.pop("z_box", None)
         doc.setdefault("path_points", 0)  # checkpoints from before path pooling have the Fig 24 classifier
         doc.setdefault("path_layers", [2])  # ... and before conv-3 pooling / z_I dropout became defaults
         doc.setdefault("z_dropout", 0.0)
-        try:
-            model = cls(SpecificationConfig(**doc))
-        except TypeError as e:
-            raise InvalidInputError(f"{folder / CONFIG_FILE} has unknown or missing settings: {e}") from e
-        load_state_strict(model.net, tensors, str(folder))
+        model = cls(Checkpoint(checkpoint.directory, checkpoint.kind, doc, {}).settings(SpecificationConfig, None))
+        load_state_strict(model.net, checkpoint.tensors, str(checkpoint.directory))
         model.net.eval()
         if box is not None:
             model.z_low, model.z_high = np.array(box[0]), np.array(box[1])

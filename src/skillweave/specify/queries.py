@@ -17,7 +17,7 @@ a user's demonstrations for such co-occurrences before (or instead of) asking.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -28,6 +28,7 @@ from skillweave.specify.scenes import ITEM_TYPES, Scene, symbol_distance
 
 if TYPE_CHECKING:  # the audit reads any SpecificationData; importing it at run time would pull in torch
     from skillweave.specify.model import SpecificationData
+    from skillweave.specify.tabletop import TabletopSplit
 
 
 @dataclass(frozen=True)
@@ -161,3 +162,20 @@ def near_item_overlap(scenes: Sequence[Scene], data: SpecificationData, near: fl
                          "also_near": {q: float(passes[sel, m].mean()) if n else None
                                        for m, q in enumerate(item_types) if q != o}}
     return out
+
+
+def answer_queries(train: TabletopSplit, rng: np.random.Generator, cfg: QueryConfig | None = None
+                   ) -> tuple[SpecificationData, dict]:
+    """Isolating queries on every training scene, labelled by that scene's simulated user (its true rule,
+    ``specify.demonstrators.z_valid``): the demonstrations extended by the answers, and a summary
+    (``n`` queries, ``n_demonstrations``, the settings, the valid fraction per user type)."""
+    from skillweave.specify.demonstrators import USER_TYPES, z_valid
+
+    cfg = cfg or QueryConfig()
+    q = isolating_queries(train.scenes, rng, cfg)
+    types = [train.user_type[i] for i in q.scene]
+    valid = [bool(z_valid(z, train.scenes[i], t)[0]) for z, i, t in zip(q.z, q.scene, types)]
+    asked = {"n": len(q), "n_demonstrations": int(sum(len(v) for v in train.valid)), "settings": asdict(cfg),
+             "valid_fraction": {t: float(np.mean([v for v, tt in zip(valid, types) if tt == t]))
+                                for t in USER_TYPES}}
+    return train.all().extend(q.scene, q.z, valid, types), asked
