@@ -69,8 +69,8 @@ def worker_composer(args: argparse.Namespace) -> dict[str, Any]:
     from skillweave.compose import Composer, ComposerConfig
     from skillweave.compose.composer import run_activation
     from skillweave.core import IdentityEncoder
-    from skillweave.tasks.random_walk.env import RandomWalkEnv
     from skillweave.scoring.oracle import ProgressOracle
+    from skillweave.tasks.random_walk.env import RandomWalkEnv
     from skillweave.tasks.random_walk.library import make_thesis_skills
 
     n_states, horizon = 100, 10

@@ -24,9 +24,9 @@ from skillweave.core.episode import Episode
 from skillweave.core.results import machine_info
 from skillweave.dynamics import VAE, MLPDynamics, VAEConfig, VAEStateEncoder
 from skillweave.dynamics.mlp import _TorchMLP
-from skillweave.tasks.stage import IMAGE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
 from skillweave.scoring import DecodedGoalScorer, GoalScoreEstimator, GSEConfig
 from skillweave.skills.planner import WaypointPlannerSkill
+from skillweave.tasks.stage import IMAGE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
 
 N_SKILLS, HORIZON, SAMPLES, LATENT, HIDDEN = 5, 10, 16, 8, 64
 

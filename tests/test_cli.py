@@ -7,9 +7,9 @@ import numpy as np
 from skillweave.cli import build_parser, main
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core import IdentityEncoder
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.experiments.registry import EXPERIMENTS, get_experiment
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 

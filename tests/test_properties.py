@@ -23,10 +23,10 @@ from skillweave.core import IdentityEncoder, InvalidInputError
 from skillweave.core.episode import Episode
 from skillweave.data import DatasetReport, EpisodeRecorder, load_episodes
 from skillweave.dynamics import MLPDynamics
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.networks.checkpoint import NORMALIZATION_HASH_KEY, file_sha256
 from skillweave.scoring import GoalScoreEstimator, GSEConfig
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 FAST = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -13,11 +13,11 @@ from skillweave.app.teleop import TeleopStore
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core import IdentityEncoder
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.interact.demonstrators import ExpertDemonstrator
 from skillweave.interact.interventions import InterventionController, Strategy
 from skillweave.interact.lfii import record_demonstration
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "app"

@@ -8,8 +8,8 @@ import pytest
 
 from skillweave.compose import Composer, ComposerConfig, NoApplicableSkillError, Trace, plot_trace
 from skillweave.core import IdentityEncoder, InvalidInputError, KeyEncoder, Skill, SkillSpaceError, SkillStatus
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 

@@ -12,8 +12,8 @@ import pytest
 from skillweave.compose import Composer, ComposerConfig, NoApplicableSkillError, Trace
 from skillweave.compose.baselines import SMDPQLearner, run_fixed_policy
 from skillweave.core import IdentityEncoder, InvalidInputError, Skill
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 

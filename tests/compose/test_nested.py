@@ -11,8 +11,8 @@ import pytest
 from skillweave.compose import ComposedSkill, Composer, ComposerConfig, run_activation
 from skillweave.core import IdentityEncoder, Skill, SkillStatus
 from skillweave.dynamics import ExplorationSchedule, RetrievalModel, collect_activations
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import RandomWalkDynamics, make_thesis_skills
 
 N = 10

@@ -11,8 +11,8 @@ import pytest
 from skillweave.cli import main
 from skillweave.compose import Composer, ComposerConfig, Trace
 from skillweave.core import IdentityEncoder, InvalidInputError
-from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.scoring.oracle import ProgressOracle
+from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
 
