@@ -6,6 +6,7 @@ import copy
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -103,3 +104,41 @@ def train_minibatch(
         m.eval()
     report.seconds = time.perf_counter() - t0
     return report
+
+
+class TrainSettings(Protocol):
+    """The optimiser settings a model's config carries (GSE, BC policy, dynamics, VAE configs)."""
+
+    epochs: int
+    batch_size: int
+    lr: float
+    weight_decay: float
+    patience: int | None
+    seed: int
+
+
+def train_with(
+    settings: TrainSettings,
+    modules: Sequence[nn.Module],
+    loss_fn: Callable[[torch.Tensor], torch.Tensor],
+    n_train: int,
+    val_fn: Callable[[], float] | None = None,
+    desc: str = "train",
+    progress: bool = False,
+) -> TrainReport:
+    """:func:`train_minibatch` with a config's optimiser settings; early stopping (``settings.patience``)
+    only where there is a validation loss."""
+    return train_minibatch(
+        modules,
+        loss_fn,
+        n_train,
+        epochs=settings.epochs,
+        batch_size=settings.batch_size,
+        lr=settings.lr,
+        weight_decay=settings.weight_decay,
+        seed=settings.seed,
+        val_fn=val_fn,
+        patience=settings.patience if val_fn is not None else None,
+        desc=desc,
+        progress=progress,
+    )

@@ -29,7 +29,7 @@ from skillweave.networks.checkpoint import (
     load_state_strict,
 )
 from skillweave.networks.normalization import FeatureNormalizer
-from skillweave.networks.training import TrainReport, train_minibatch
+from skillweave.networks.training import TrainReport, train_with
 
 Inputs = Mapping[str, np.ndarray] | np.ndarray
 
@@ -151,20 +151,7 @@ class GoalScoreEstimator(Checkpointable, kind="GoalScoreEstimator"):
         def val_loss() -> float:
             return float(mdn_nll(net([x[val] for x in xs]), y[val]).mean())
 
-        self.report = train_minibatch(
-            [net],
-            loss,
-            len(train),
-            epochs=cfg.epochs,
-            batch_size=cfg.batch_size,
-            lr=cfg.lr,
-            weight_decay=cfg.weight_decay,
-            seed=cfg.seed,
-            val_fn=val_loss if n_val else None,
-            patience=cfg.patience if n_val else None,
-            desc="GSE",
-            progress=progress,
-        )
+        self.report = train_with(cfg, [net], loss, len(train), val_loss if n_val else None, "GSE", progress)
         return self.report
 
     # -- inference --------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ from skillweave.networks.checkpoint import (
     load_state_strict,
 )
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
-from skillweave.networks.training import TrainReport, train_minibatch
+from skillweave.networks.training import TrainReport, train_with
 
 
 @dataclass
@@ -178,20 +178,9 @@ class NeuralPolicy(Checkpointable, kind="NeuralPolicy"):
             kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).mean(1)
             return (bc + cfg.vae_weight * (rec + cfg.beta * kl)).mean()
 
-        self.report = train_minibatch(
-            [net],
-            lambda idx: losses(train[idx], True),
-            len(train),
-            epochs=cfg.epochs,
-            batch_size=cfg.batch_size,
-            lr=cfg.lr,
-            weight_decay=cfg.weight_decay,
-            seed=cfg.seed,
-            val_fn=(lambda: float(losses(val, False))) if n_val else None,
-            patience=cfg.patience if n_val else None,
-            desc="BC policy",
-            progress=progress,
-        )
+        val_fn = (lambda: float(losses(val, False))) if n_val else None
+        self.report = train_with(cfg, [net], lambda idx: losses(train[idx], True), len(train), val_fn, "BC policy",
+                                 progress)
         return self.report
 
     @torch.no_grad()
