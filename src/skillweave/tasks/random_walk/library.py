@@ -17,7 +17,6 @@ import numpy as np
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core import IdentityEncoder
 from skillweave.core.skill import Skill
-from skillweave.scoring.oracle import ProgressOracle
 
 Direction = Literal["right", "left", "random"]
 
@@ -158,5 +157,7 @@ def oracle_composer(n_states: int, dyn_noise: float, goal_noise: float, seed: in
                     config: ComposerConfig) -> Composer:
     """The Eq. 10 composer over the five thesis controllers with noisy oracle models: dynamics noise p
     (``dyn_noise``) and goal-score noise q (``goal_noise``, drawn from ``default_rng([seed, 1])``)."""
+    from skillweave.scoring.oracle import ProgressOracle  # scoring's package pulls in torch: only when asked
+
     scorer = ProgressOracle(1, n_states + 1, noise=goal_noise, rng=np.random.default_rng([seed, 1]))
     return Composer(make_thesis_skills(n_states, dyn_noise), scorer, IdentityEncoder(), config)
