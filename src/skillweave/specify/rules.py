@@ -42,10 +42,15 @@ class InfeasibleRulesError(InvalidInputError):
 
 @dataclass(frozen=True)
 class RuleConfig:
-    """Search bounds (pixels), solver limits."""
+    """Search bounds (pixels), solver limits.
+
+    ``work_limit``: CP-SAT's deterministic time limit (its own work units, not wall-clock seconds), so a
+    solve ends at the same point however loaded the machine is; with one worker the search is then
+    deterministic, and the same examples give the same envelope everywhere.
+    """
 
     r_max: int = 250
-    time_limit_s: float = 10.0
+    work_limit: float = 10.0
     workers: int = 1
 
 
@@ -135,7 +140,7 @@ class RuleFitter:
 
     def _solver(self) -> cp_model.CpSolver:
         s = cp_model.CpSolver()
-        s.parameters.max_time_in_seconds = self.cfg.time_limit_s
+        s.parameters.max_deterministic_time = self.cfg.work_limit
         s.parameters.num_workers = self.cfg.workers
         return s
 
@@ -155,7 +160,7 @@ class RuleFitter:
         if status in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             return dt
         if status != cp_model.INFEASIBLE:
-            raise RuntimeError(f"CP-SAT returned {s.StatusName(status)} within {self.cfg.time_limit_s}s")
+            raise RuntimeError(f"CP-SAT returned {s.StatusName(status)} within work limit {self.cfg.work_limit}")
         m, _, _, lits = self._build()
         m.AddAssumptions(lits)
         s = self._solver()
