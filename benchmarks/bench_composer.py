@@ -10,20 +10,27 @@ goal scorer. Three ways, measured in the same run on the same models:
   steps a torch MLP one state at a time and scores each predicted state separately.
 
 Then the two model families behind the composer's one ``Dynamics`` contract, idle and under a background
-CPU load of one busy process per core started by this script (the composer decides with one inference
-thread, ``ComposerConfig.inference_threads``; torch's default thread count is measured beside it):
+CPU load started by this script: one busy process on every core but one (``--load-procs``). The question
+the load answers is whether a decision's latency depends on *other* load (issue 15: torch's default threads
+stall behind a busy core); a spinner on every core would also take CPU time from the decision itself, which
+on a 2-core machine puts it at 1.5-2x idle whatever the code does. The composer decides with one inference
+thread (``ComposerConfig.inference_threads``); torch's default thread count is measured beside it:
 
 - ``step_ms``: step models (``MLPDynamics``, horizon 10), i.e. ``vectorised`` above;
 - ``outcome_ms``: outcome models (``MLPOutcomeModel``, 3-member ensembles, one prediction of where each
   activation ends, batched across skills by ``sample_outcome_many``).
 
-    python benchmarks/bench_composer.py [--json FILE] [--reps 200]
+Each figure is the median wall time of ``--reps`` decisions; ``*_cpu_ms`` beside it is the median CPU time
+of the deciding thread (less sensitive to other processes on a shared machine).
+
+    python benchmarks/bench_composer.py [--json FILE] [--reps 200] [--load-procs N]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -109,14 +116,20 @@ def naive_decide(models: list[MLPDynamics], nets: list[_TorchMLP], scorer: MLPSc
 
 
 def _time(fn, reps: int) -> float:
+    return _time_cpu(fn, reps)[0]
+
+
+def _time_cpu(fn, reps: int) -> tuple[float, float]:
+    """Median wall and thread-CPU milliseconds of one call."""
     for _ in range(max(3, reps // 20)):
         fn()
-    ts = []
+    wall, cpu = [], []
     for _ in range(reps):
-        t = time.perf_counter()
+        c, t = time.thread_time_ns(), time.perf_counter_ns()
         fn()
-        ts.append(time.perf_counter() - t)
-    return statistics.median(ts) * 1e3
+        wall.append(time.perf_counter_ns() - t)
+        cpu.append(time.thread_time_ns() - c)
+    return statistics.median(wall) * 1e-6, statistics.median(cpu) * 1e-6
 
 
 def _spin(stop) -> None:
@@ -126,14 +139,16 @@ def _spin(stop) -> None:
 
 
 class _Load:
-    """One busy process per core for the duration of a ``with`` block."""
+    """``n`` busy processes for the duration of a ``with`` block."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
 
     def __enter__(self) -> _Load:
         import multiprocessing as mp
-        import os
 
         self.stop = mp.Event()
-        self.procs = [mp.Process(target=_spin, args=(self.stop,), daemon=True) for _ in range(os.cpu_count() or 1)]
+        self.procs = [mp.Process(target=_spin, args=(self.stop,), daemon=True) for _ in range(self.n)]
         for p in self.procs:
             p.start()
         time.sleep(0.5)
@@ -149,6 +164,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--reps", type=int, default=200)
+    ap.add_argument("--load-procs", type=int, default=max(1, (os.cpu_count() or 1) - 1),
+                    help="busy processes of the background load (default: one per core but one)")
     args = ap.parse_args()
     torch.set_num_threads(1)
 
@@ -172,12 +189,12 @@ def main() -> None:
     out_c = Composer([LatentSkill(f"s{i}", m) for i, m in enumerate(outcome)], scorer, IdentityEncoder(), cfg)
     default = Composer(vec.skills, scorer, IdentityEncoder(),
                        ComposerConfig(horizon=HORIZON, n_samples=SAMPLES, inference_threads=None))
-    outcome_ms = _time(lambda: out_c.decide(state, rng), args.reps)
-    with _Load():
-        step_loaded = _time(lambda: vec.decide(state, rng), args.reps)
-        outcome_loaded = _time(lambda: out_c.decide(state, rng), args.reps)
-        import os
-
+    step_cpu = _time_cpu(lambda: vec.decide(state, rng), args.reps)[1]
+    outcome_ms, outcome_cpu = _time_cpu(lambda: out_c.decide(state, rng), args.reps)
+    load_start = os.getloadavg()[0]
+    with _Load(args.load_procs):
+        step_loaded, step_cpu_loaded = _time_cpu(lambda: vec.decide(state, rng), args.reps)
+        outcome_loaded, outcome_cpu_loaded = _time_cpu(lambda: out_c.decide(state, rng), args.reps)
         torch.set_num_threads(os.cpu_count() or 1)  # torch's default: one thread per core
         default_loaded = _time(lambda: default.decide(state, rng), args.reps)
         torch.set_num_threads(1)
@@ -187,6 +204,12 @@ def main() -> None:
         "step_ms_loaded": step_loaded,
         "outcome_ms_loaded": outcome_loaded,
         "step_ms_loaded_default_threads": default_loaded,
+        "step_cpu_ms": step_cpu,
+        "outcome_cpu_ms": outcome_cpu,
+        "step_cpu_ms_loaded": step_cpu_loaded,
+        "outcome_cpu_ms_loaded": outcome_cpu_loaded,
+        "load": {"procs": args.load_procs, "cpu_count": os.cpu_count(), "loadavg_1min_before": load_start,
+                 "loadavg_1min_after": os.getloadavg()[0]},
         "setting": {"skills": N_SKILLS, "horizon": HORIZON, "samples": SAMPLES, "latent": LATENT},
         "vectorised_ms": vec_ms,
         "per_skill_ms": per_ms,
@@ -204,6 +227,9 @@ def main() -> None:
     print(f"outcome models {outcome_ms:.3f} ms idle, {outcome_loaded:.3f} ms loaded (target <= 1 ms); "
           f"step models {vec_ms:.3f} ms idle, {step_loaded:.3f} ms loaded (target <= 1.5 ms); "
           f"step models with torch's default threads under load {default_loaded:.3f} ms")
+    print(f"CPU time of the deciding thread: outcome {outcome_cpu:.3f} / {outcome_cpu_loaded:.3f} ms, "
+          f"step {step_cpu:.3f} / {step_cpu_loaded:.3f} ms (idle / loaded); load: {args.load_procs} busy "
+          f"processes on {os.cpu_count()} cores, 1-min load average {load_start:.1f} before")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=2))

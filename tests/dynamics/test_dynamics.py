@@ -32,8 +32,13 @@ def test_random_init_models_batch_like_single_models():
     assert many.shape == (3, 2, 7, 5, 4)
     # deterministic part: with the noise scale at ~0, the batched roll-out equals each model alone
     for m in models:
-        m.biases[-1][1 + 4 :] = -50.0
+        with pytest.raises(ValueError, match="read-only"):  # stacked for inference: edit by replacing
+            m.biases[-1][1 + 4 :] = -50.0
+        b = m.biases[-1].copy()
+        b[1 + 4 :] = -50.0
+        m.biases[-1] = b
     many = MLPDynamics.sample_many(models, states, 5, 2, np.random.default_rng(0))
+    assert np.abs(np.diff(many, axis=2)).max() < 5e-3  # the replaced biases are used, not a stale stack
     for i, m in enumerate(models):
         np.testing.assert_allclose(many[i], m.sample(states, 5, 2, np.random.default_rng(1)), atol=5e-3)
     with pytest.raises(InvalidInputError, match="one batch_key"):

@@ -235,12 +235,17 @@ class Composer:
             finals = np.concatenate([predicted[n][:, -1, :] for n in names], axis=0)
             raw = np.asarray(self.scorer.score(finals), dtype=np.float64).reshape(len(names), cfg.n_samples)
             finite = np.isfinite(raw).all(axis=1).tolist()
-            means = raw[:, 0].tolist() if cfg.n_samples == 1 else None  # the mean of one value is that value
-            for i, (n, row) in enumerate(zip(names, raw)):
+            if cfg.n_samples == 1:  # the mean of one value is that value
+                means = raw[:, 0].tolist()
+            elif all(finite):  # a row's mean over axis 1 equals that row's own mean(), bit for bit
+                means = raw.mean(axis=1).tolist()
+            else:  # (no inf - inf warnings from rows that are dropped anyway)
+                means = [float(r.mean()) if f else 0.0 for r, f in zip(raw, finite)]
+            for i, n in enumerate(names):
                 if not finite[i]:
                     errors[n] = "goal scorer returned NaN for its predicted states"
                     continue
-                scores[n] = means[i] if means is not None else float(row.mean())
+                scores[n] = means[i]
         failure = self._failure(active, state)
         greedy: dict[str, float | None] = {}
         plan = None

@@ -21,6 +21,7 @@ import torch
 from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
+from skillweave.dynamics.stacking import stacked
 from skillweave.networks.checkpoint import load_checkpoint, save_checkpoint
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -82,6 +83,10 @@ class MLPDynamics:
         self.report: TrainReport | None = None
 
     # -- BatchableDynamics ------------------------------------------------------------------------------
+    def _arrays(self) -> list[np.ndarray]:
+        """What inference reads, in :func:`~skillweave.dynamics.stacking.stacked` order."""
+        return [*self.weights, *self.biases, self.in_mean, self.in_std, self.out_scale]
+
     @property
     def batch_key(self) -> Any:
         return ("mlp", self.latent_dim, self.hidden, self.n_layers, self.n_mixtures)
@@ -111,20 +116,19 @@ class MLPDynamics:
         if states.ndim != 2 or states.shape[1] != d:
             raise InvalidInputError(f"dynamics states must have shape (B, {d}), got {states.shape}")
         b, n_m = states.shape[0], len(models)
-        ws = [np.stack([m.weights[i] for m in models]) for i in range(len(m0.weights))]  # (M, in, out)
-        bs = [np.stack([m.biases[i] for m in models])[:, None, :] for i in range(len(m0.biases))]
-        mean_in = np.stack([m.in_mean for m in models])[:, None, :]
-        std_in = np.stack([m.in_std for m in models])[:, None, :]
-        scale = np.stack([m.out_scale for m in models])[:, None, :]
+        n_l = len(m0.weights)
+        arr = stacked("mlp", models, MLPDynamics._arrays)
+        ws, bs = arr[:n_l], [a[:, None, :] for a in arr[n_l : 2 * n_l]]  # (M, in, out), (M, 1, out)
+        mean_in, std_in, scale = (a[:, None, :] for a in arr[2 * n_l :])
         x = np.broadcast_to(np.repeat(states, n_samples, axis=0), (n_m, b * n_samples, d)).copy()
         n = b * n_samples
         out = np.empty((n_steps, n_m, n, d), np.float32)
-        last = len(ws) - 1
         for t in range(n_steps):
             h = (x - mean_in) / std_in
-            for i, (w, bias) in enumerate(zip(ws, bs)):
-                h = np.matmul(h, w) + bias
-                if i < last:
+            for i in range(n_l):
+                h = np.matmul(h, ws[i])
+                h += bs[i]
+                if i < n_l - 1:
                     np.tanh(h, out=h)
             if k == 1:
                 mu, log_std = h[..., 1 : 1 + d], h[..., 1 + d :]
@@ -137,8 +141,12 @@ class MLPDynamics:
                 mu = np.take_along_axis(mus, sel, axis=2)[:, :, 0]
                 log_std = np.take_along_axis(lss, sel, axis=2)[:, :, 0]
             eps = rng.standard_normal((n_m, n, d), dtype=np.float32)
-            x = x + (mu + np.exp(np.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)) * eps) * scale
-            out[t] = x
+            # x + (mu + σ ε) · scale, evaluated in place into this step's slot
+            step = np.exp(np.minimum(np.maximum(log_std, LOG_STD_MIN), LOG_STD_MAX))
+            step *= eps
+            step += mu
+            step *= scale
+            x = np.add(x, step, out=out[t])
         # (n_steps, M, B*S, d) → (M, B, S, n_steps, d)
         return out.transpose(1, 2, 0, 3).reshape(n_m, b, n_samples, n_steps, d).astype(np.float64)
 
@@ -250,12 +258,13 @@ class MLPDynamics:
     # -- persistence ------------------------------------------------------------------------------------
     def save(self, directory: str | Path) -> Path:
         """Write ``config.json`` + ``model.safetensors`` (weights and normalisation)."""
-        t = {f"w{i}": torch.from_numpy(w) for i, w in enumerate(self.weights)}
-        t |= {f"b{i}": torch.from_numpy(b) for i, b in enumerate(self.biases)}
+        # torch.tensor copies: arrays stacked for inference are read-only, which torch.from_numpy warns about
+        t = {f"w{i}": torch.tensor(w) for i, w in enumerate(self.weights)}
+        t |= {f"b{i}": torch.tensor(b) for i, b in enumerate(self.biases)}
         t |= {
-            "in_mean": torch.from_numpy(self.in_mean),
-            "in_std": torch.from_numpy(self.in_std),
-            "out_scale": torch.from_numpy(self.out_scale),
+            "in_mean": torch.tensor(self.in_mean),
+            "in_std": torch.tensor(self.in_std),
+            "out_scale": torch.tensor(self.out_scale),
         }
         cfg = {
             "latent_dim": self.latent_dim,
@@ -309,7 +318,7 @@ class _TorchMLP(nn.Module):
             lin = nn.Linear(*w.shape)
             with torch.no_grad():
                 lin.weight.copy_(torch.from_numpy(w.T.copy()))
-                lin.bias.copy_(torch.from_numpy(b))
+                lin.bias.copy_(torch.tensor(b))
             self.layers.append(lin)
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:

@@ -18,8 +18,10 @@ one matmul per layer — a composer decision stays well under a millisecond.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +34,7 @@ from torch import nn
 from skillweave.core.interfaces import OutcomeSample, StateSpec
 from skillweave.core.validation import InvalidInputError
 from skillweave.dynamics.activations import Activations
+from skillweave.dynamics.stacking import stacked
 from skillweave.networks.checkpoint import load_model, save_model
 from skillweave.networks.training import TrainReport, train_minibatch
 
@@ -123,12 +126,18 @@ class MLPOutcomeModel:
         self.delta_mean = np.zeros(n_c, np.float32)
         self.delta_scale = np.ones(n_c, np.float32)
         self.report: TrainReport | None = None
+        self._status_memo: tuple[_StatusMemo, int, list[np.ndarray]] | None = None  # see _forward_many
+        self._batch_key: tuple[Any, Any, Any] = (None, None, None)
 
     # -- inference ---------------------------------------------------------------------------------------
     @property
     def batch_key(self) -> Any:
-        c = self.config
-        return ("outcome", self.spec.to_json().__repr__(), c.hidden, c.n_layers, c.n_mixtures, c.ensemble)
+        spec, c, key = self._batch_key
+        if spec is not self.spec or c is not self.config:  # both frozen: the key changes only if one is replaced
+            spec, c = self.spec, self.config
+            key = ("outcome", repr(spec.to_json()), c.hidden, c.n_layers, c.n_mixtures, c.ensemble)
+            self._batch_key = (spec, c, key)
+        return key
 
     def _check_states(self, states: np.ndarray) -> np.ndarray:
         s = np.asarray(states, np.float64)
@@ -136,20 +145,32 @@ class MLPOutcomeModel:
             raise InvalidInputError(f"outcome model states must have shape (B, {self.spec.dim}), got {s.shape}")
         return s
 
+    def _arrays(self) -> list[np.ndarray]:
+        """What inference reads, in :func:`~skillweave.dynamics.stacking.stacked` order."""
+        return [*self.weights, *self.biases, self.in_mean, self.in_std, self.delta_mean, self.delta_scale]
+
     @staticmethod
     def _forward_many(models: Sequence[MLPOutcomeModel], states: np.ndarray) -> np.ndarray:
-        """All members of all models on the same states: (B, d) → (n_models, M, B, n_out)."""
+        """All members of all models on the same float64 states: (B, d) → (n_models, M, B, n_out).
+
+        The stacked weights are cached (:mod:`~skillweave.dynamics.stacking`); each model keeps its members'
+        status logits of the last call, which :meth:`status_probs` on the same states reuses.
+        """
         m0 = models[0]
+        n_l = len(m0.weights)
+        arr = stacked("outcome", models, MLPOutcomeModel._arrays)
+        in_mean, in_std = arr[2 * n_l], arr[2 * n_l + 1]  # (n_models, n_in)
         x = m0.layout.features(states).astype(np.float32)
-        xs = np.stack([(x - m.in_mean) / m.in_std for m in models])  # (n_models, B, n_in)
+        xs = (x[None] - in_mean[:, None]) / in_std[:, None]  # (n_models, B, n_in)
         h = np.broadcast_to(xs[:, None], (len(models), m0.config.ensemble, *xs.shape[1:]))
-        last = len(m0.weights) - 1
-        for i in range(len(m0.weights)):
-            w = np.stack([m.weights[i] for m in models])  # (n_models, M, a, b)
-            b = np.stack([m.biases[i] for m in models])
-            h = np.matmul(h, w) + b
-            if i < last:
+        for i in range(n_l):
+            h = np.matmul(h, arr[i])  # (n_models, M, B, a) @ (n_models, M, a, b)
+            h += arr[n_l + i]
+            if i < n_l - 1:
                 np.tanh(h, out=h)
+        memo = _StatusMemo((states.shape, states.tobytes()), h[..., :N_STATUS].copy())
+        for i, m in enumerate(models):
+            m._status_memo = (memo, i, m._arrays())
         return h
 
     def _params(self, out: Any) -> dict[str, Any]:
@@ -167,43 +188,47 @@ class MLPOutcomeModel:
         cls, models: Sequence[MLPOutcomeModel], states: np.ndarray, n_samples: int, rng: np.random.Generator
     ) -> list[OutcomeSample]:
         """One :class:`OutcomeSample` per model, all from the same start states (B, d)."""
-        if len({m.batch_key for m in models}) != 1:
-            raise InvalidInputError("sample_outcome_many needs models with one batch_key")
         m0 = models[0]
+        key = m0.batch_key
+        if any(m.batch_key != key for m in models):
+            raise InvalidInputError("sample_outcome_many needs models with one batch_key")
         s = m0._check_states(states)
         out = cls._forward_many(models, s)  # (n_models, M, B, n_out)
-        n_m, n_e, b = out.shape[0], out.shape[1], s.shape[0]
-        # sample j uses member j mod M: S ≥ M draws weigh every member equally
-        member = np.arange(n_samples) % n_e
-        out = out[:, member].transpose(0, 2, 1, 3)  # (n_models, B, S, n_out)
-        p = m0._params(out)  # status (n_models, B, S, 3); the rest (n_models, B, S, 3, K, ·)
-        st = p["status"]
+        n_m, n_e, b, n_out = out.shape
+        lay, k, per, sl = m0.layout, m0.layout.k, m0.layout.per, m0.layout.sl
+        # (model, start, sample) → the flat offset of its member's output row; sample j uses member j mod M
+        # (S ≥ M draws weigh every member equally). Only the drawn status's and component's outputs are read.
+        row = _row_offsets(n_m, n_e, b, n_samples, n_out)  # (n_models, B, S)
+        flat = out.reshape(-1)
+        st = flat.take(row[..., None] + np.arange(N_STATUS))  # status logits (n_models, B, S, 3)
         status = np.argmax(st + rng.gumbel(size=st.shape), -1)  # (n_models, B, S)
-        w = np.take_along_axis(p["w"][..., 0], status[..., None, None], axis=-2)[..., 0, :]  # (…, K)
+        base = row + N_STATUS + status * (k * per)  # where the drawn status's K components start
+        w = flat.take(base[..., None] + np.arange(0, k * per, per))  # component weight logits (…, K)
         comp = np.argmax(w + rng.gumbel(size=w.shape), -1)
-
-        def pick(a: np.ndarray) -> np.ndarray:
-            a = np.take_along_axis(a, status[..., None, None, None], axis=-3)[..., 0, :, :]
-            return np.take_along_axis(a, comp[..., None, None], axis=-2)[..., 0, :]
-
-        lay = m0.layout
-        end = np.broadcast_to(s[None, :, None, :], (n_m, b, n_samples, s.shape[1])).copy()
+        p = flat.take((base + comp * per)[..., None] + np.arange(per))  # the drawn component (…, per)
+        arr = stacked("outcome", models, MLPOutcomeModel._arrays)
         if len(lay.cont):
-            mu, ls = pick(p["mu"]), np.clip(pick(p["ls"]), LOG_STD_MIN, LOG_STD_MAX)
+            mu, ls = p[..., sl["mu"]], np.minimum(np.maximum(p[..., sl["ls"]], LOG_STD_MIN), LOG_STD_MAX)
             eps = rng.standard_normal(mu.shape)
-            scale = np.stack([m.delta_scale for m in models])[:, None, None, :]
-            shift = np.stack([m.delta_mean for m in models])[:, None, None, :]
-            end[..., lay.cont] += (mu + np.exp(ls) * eps) * scale + shift
+            shift, scale = arr[-2][:, None, None, :], arr[-1][:, None, None, :]
+            delta = (mu + np.exp(ls) * eps) * scale + shift
+        if len(lay.cont) == s.shape[1]:
+            end = s[None, :, None, :] + delta
+        else:
+            end = np.broadcast_to(s[None, :, None, :], (n_m, b, n_samples, s.shape[1])).copy()
+            if len(lay.cont):
+                end[..., lay.cont] += delta
         if len(lay.bin):
-            logit = pick(p["bin"])
+            logit = p[..., sl["bin"]]
             end[..., lay.bin] = (rng.random(logit.shape) < 1.0 / (1.0 + np.exp(-logit))).astype(np.float64)
         if lay.cat:
-            logits, o = pick(p["cat"]), 0
+            logits, o = p[..., sl["cat"]], 0
             for i, n in lay.cat:
                 g = logits[..., o : o + n] + rng.gumbel(size=(*logits.shape[:-1], n))
                 end[..., i] = np.argmax(g, -1)
                 o += n
-        dmu, dls = pick(p["dmu"])[..., 0], np.clip(pick(p["dls"])[..., 0], LOG_STD_MIN, LOG_STD_MAX)
+        dmu = p[..., sl["dmu"].start]
+        dls = np.minimum(np.maximum(p[..., sl["dls"].start], LOG_STD_MIN), LOG_STD_MAX)
         duration = np.maximum(np.expm1(dmu + np.exp(dls) * rng.standard_normal(dmu.shape)), 0.0)
         return [OutcomeSample(end[i], status[i], duration[i]) for i in range(n_m)]
 
@@ -219,12 +244,19 @@ class MLPOutcomeModel:
         """(B, d) → (n_models, B, S, n, d), one batched evaluation for all models' members."""
         s = np.asarray(states, np.float64)
         outs = cls.sample_outcome_many(models, s, n_samples, rng)
-        return np.stack([outcome_paths(s, o.end, n_steps) for o in outs])
+        return outcome_paths(s, np.stack([o.end for o in outs]), n_steps)
 
     def status_probs(self, states: np.ndarray) -> np.ndarray:
         """(B, d) → (B, 3): P(success), P(failure), P(timeout), averaged over components and members."""
         s = self._check_states(states)
-        return _softmax(self._params(self._forward_many([self], s)[0])["status"]).mean(0)
+        if self._status_memo is not None:
+            memo, i, arrays = self._status_memo
+            if memo.key == (s.shape, s.tobytes()) and all(map(operator.is_, arrays, self._arrays())):
+                # the last forward pass was on these states with these weights: its group's probabilities
+                if memo.probs is None:
+                    memo.probs = _softmax(memo.logits).mean(1)
+                return memo.probs[i].copy()
+        return _softmax(self._forward_many([self], s)[0, :, :, :N_STATUS]).mean(0)
 
     def epistemic(self, states: np.ndarray) -> np.ndarray:
         """(B, d) → (B,): spread of the members' expected continuous end state (mean std over dims, in
@@ -318,8 +350,9 @@ class MLPOutcomeModel:
 
     # -- persistence -------------------------------------------------------------------------------------
     def save(self, directory: str | Path) -> Path:
-        t = {f"w{i}": torch.from_numpy(w) for i, w in enumerate(self.weights)}
-        t |= {f"b{i}": torch.from_numpy(b) for i, b in enumerate(self.biases)}
+        # torch.tensor copies: arrays stacked for inference are read-only, which torch.from_numpy warns about
+        t = {f"w{i}": torch.tensor(w) for i, w in enumerate(self.weights)}
+        t |= {f"b{i}": torch.tensor(b) for i, b in enumerate(self.biases)}
         norm = {"in_mean": self.in_mean.tolist(), "in_std": self.in_std.tolist(),
                 "delta_mean": self.delta_mean.tolist(), "delta_scale": self.delta_scale.tolist()}
         return save_model(directory, "MLPOutcomeModel", self.config, t, norm, spec=self.spec.to_json())
@@ -348,13 +381,37 @@ class MLPOutcomeModel:
 
 
 def outcome_paths(starts: np.ndarray, ends: np.ndarray, n_steps: int) -> np.ndarray:
-    """Paths of ``n_steps`` states from each start (B, d) to each sampled end (B, S, d) → (B, S, n, d).
+    """Paths of ``n_steps`` states from each start (B, d) to each sampled end (..., B, S, d) → (..., B, S, n, d).
 
     Only the last entry is a prediction; the straight line before it lets an outcome model stand wherever
     a step model's n-step path is expected (the composer scores the last state).
     """
-    frac = (np.arange(1, n_steps + 1) / n_steps)[None, None, :, None]
-    return starts[:, None, None, :] + frac * (ends[:, :, None, :] - starts[:, None, None, :])
+    frac = (np.arange(1, n_steps + 1) / n_steps)[:, None]
+    out = frac * (ends[..., None, :] - starts[:, None, None, :])
+    out += starts[:, None, None, :]
+    return out
+
+
+class _StatusMemo:
+    """The status logits (n_models, M, B, 3) of one forward pass of a group of models on the states ``key``
+    (shape, bytes), and their member-averaged probabilities (n_models, B, 3) once asked for."""
+
+    __slots__ = ("key", "logits", "probs")
+
+    def __init__(self, key: tuple[Any, bytes], logits: np.ndarray) -> None:
+        self.key, self.logits = key, logits
+        self.probs: np.ndarray | None = None
+
+
+@functools.lru_cache(maxsize=64)
+def _row_offsets(n_models: int, n_members: int, b: int, n_samples: int, n_out: int) -> np.ndarray:
+    """Flat offset of the output row read by (model, start, sample), shape (n_models, B, S): sample j reads
+    member j mod M. Read-only (shared between calls)."""
+    member = np.arange(n_samples) % n_members
+    row = (np.arange(n_models)[:, None, None] * n_members + member[None, None, :]) * b + np.arange(b)[None, :, None]
+    row = row * n_out
+    row.flags.writeable = False
+    return row
 
 
 def _softmax(x: np.ndarray) -> np.ndarray:
