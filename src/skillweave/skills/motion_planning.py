@@ -8,8 +8,11 @@ contacts with the static scene count as collisions. A plan that is not found wit
 Determinism: the budget counts collision checks, not seconds, so a loaded machine plans the same path as an
 idle one. A start and goal joined by a collision-free straight motion are returned without sampling (the
 common case in the gear scene), and every found path is shortened by deterministic string pulling (OMPL's
-own simplifiers are randomised or time-bounded). Only a query that really needs RRT-Connect draws from
-OMPL's RNG, which is seeded once per process; its path can then depend on what the process planned before.
+own simplifiers are randomised or time-bounded). A query that needs RRT-Connect draws from RNGs that OMPL
+seeds from one process-global seed generator, so its path used to depend on how many RNGs the process had
+created before (which queries a sweep worker had planned): each such query now restarts that generator
+from ``PlannerConfig.seed`` first (:func:`_seed_query`), so the same query plans the same path in any
+process, in any order.
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ class PlannerConfig:
         range: RRT-Connect's maximum extension (rad) per tree step; 0 lets OMPL choose.
         resolution: collision checking resolution along edges, as a fraction of the space extent.
         max_joint_step: joint-space step (rad) between consecutive output waypoints (one per control tick).
-        seed: OMPL's RNG seed (``None`` leaves OMPL's own seeding).
+        seed: OMPL's RNG seed, restarted for every RRT-Connect query (``None`` leaves OMPL's own seeding: a
+            query's path then depends on the queries planned before it in the process).
     """
 
     max_checks: int = 20_000
@@ -253,6 +257,7 @@ class JointSpacePlanner:
         self.last_planning_checks = 0
         if si.checkMotion(start, goal):
             return densify(np.stack([q_start, q_goal]), self.config.max_joint_step)
+        _seed_query(self.config.seed)  # before RRT-Connect and its sampler create their RNGs
         planner = og.RRTConnect(si)
         if self.config.range > 0:
             planner.setRange(self.config.range)
@@ -271,7 +276,7 @@ _OMPL_READY = False
 
 
 def _init_ompl(seed: int | None) -> None:
-    """Quiet OMPL's info logging and seed its global RNG once per process (it can only be seeded once)."""
+    """Quiet OMPL's info logging and seed its seed generator (once per process)."""
     global _OMPL_READY
     if _OMPL_READY:
         return
@@ -281,6 +286,28 @@ def _init_ompl(seed: int | None) -> None:
     if seed is not None:
         ou.RNG.setSeed(int(seed) + 1)
     _OMPL_READY = True
+
+
+def _seed_query(seed: int | None) -> None:
+    """Restart OMPL's process-global seed generator at ``seed``, so the RNGs a query creates after this call
+    (RRT-Connect's state sampler) draw the same streams whatever the process planned before.
+
+    Every ``ompl::RNG`` takes its seed from that generator when it is constructed. ``RNG.setSeed`` after
+    the first RNG exists still reseeds the generator but logs an error that earlier RNGs keep their
+    streams; that is harmless here, since a query uses only RNGs it creates itself, so the log is silenced
+    around the call. (tests/skills/test_planner_determinism.py plans the same queries in two processes in
+    different orders and compares the paths.)
+    """
+    if seed is None:
+        return
+    from ompl import util as ou
+
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    try:
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL rejects a seed of 0
+    finally:
+        ou.setLogLevel(level)
 
 
 def _motion_valid(si, space, a: np.ndarray, b: np.ndarray) -> bool:
