@@ -1,4 +1,5 @@
-"""Skill-outcome models: binary jumps and failure rates learned, retrieval, persistence, rollout collection."""
+"""Skill models of every family (outcome, retrieval, MDN and Gaussian step models): binary jumps and failure
+rates learned on synthetic skills, persistence, rollout collection."""
 
 from __future__ import annotations
 
@@ -133,6 +134,44 @@ def test_retrieval_follows_recorded_activations(tmp_path):
     r.save(tmp_path / "r")
     back = RetrievalModel.load(tmp_path / "r")
     assert np.array_equal(back.sample_outcome(s, 10, np.random.default_rng(0)).end, out.end)
+
+
+def test_retrieval_failure_rates_calibrated_within_0_1_and_flags_jump():
+    acts = synthetic_activations(2000, seed=4)
+    r = RetrievalModel(acts, n_phases=5, k=25, spec=SPEC)
+    rng = np.random.default_rng(0)
+    for lo, hi, p_fail in ((0.6, 1.0, 0.2), (0.0, 0.4, 0.6)):
+        probe = np.stack([rng.uniform(lo, hi, 40), np.zeros(40), rng.integers(0, 3, 40)], 1)
+        assert abs(r.status_probs(probe)[:, OutcomeStatus.FAILURE].mean() - p_fail) < 0.1
+        out = r.sample_outcome(probe, 25, rng)
+        assert abs((out.status == OutcomeStatus.FAILURE).mean() - p_fail) < 0.1
+        ok = out.status == OutcomeStatus.SUCCESS
+        # recorded ends: the flag is exactly 1 after a success and 0 after a failure, never in between
+        assert np.array_equal(out.end[..., 1], ok.astype(float))
+
+
+def _flag_transitions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """One-step transitions of [x, flag]: x drifts by 0.01, an unset flag jumps to 1 w.p. 0.3 per step."""
+    rng = np.random.default_rng(seed)
+    s = np.stack([rng.uniform(0, 1, n), (rng.random(n) < 0.3).astype(float)], 1)
+    s1 = s.copy()
+    s1[:, 0] += 0.01 + rng.normal(0, 0.003, n)
+    s1[:, 1] = np.maximum(s[:, 1], rng.random(n) < 0.3)
+    return s, s1
+
+
+def test_mdn_step_model_learns_a_binary_jump_that_a_gaussian_smears():
+    s, s1 = _flag_transitions(1500, seed=0)
+    start = np.array([[0.5, 0.0]])
+    near = {}
+    for k in (1, 3):
+        m = MLPDynamics(2, hidden=32, n_mixtures=k, seed=0)
+        m.fit(s, s1, DynamicsTrainConfig(epochs=20, seed=0))
+        flag = m.sample(start, 1, 400, np.random.default_rng(1))[0, :, 0, 1]
+        near[k] = (np.abs(flag - np.round(flag)) < 0.1).mean()  # samples at 0 or 1, not in between
+        if k == 3:
+            assert abs((flag > 0.5).mean() - 0.3) < 0.1  # the jump's probability
+    assert near[3] > 0.9 and near[1] < 0.6, near
 
 
 def test_activations_round_trip_and_transitions(tmp_path):
