@@ -99,8 +99,8 @@ def naive_decide(models: list[MLPDynamics], nets: list[_TorchMLP], scorer: MLPSc
     best, best_score = -1, -np.inf
     with torch.no_grad():
         for i, (m, net) in enumerate(zip(models, nets)):
-            mean_in, std_in = torch.from_numpy(m.in_mean), torch.from_numpy(m.in_std)
-            scale = torch.from_numpy(m.out_scale)
+            mean_in, std_in = torch.tensor(m.in_mean), torch.tensor(m.in_std)  # (copies: stacked, read-only)
+            scale = torch.tensor(m.out_scale)
             total = 0.0
             for _ in range(SAMPLES):
                 s = torch.from_numpy(state.astype(np.float32))[None]

@@ -4,10 +4,14 @@ used at once, an in-place edit fails loudly, and the failure diagnostic reuses t
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 
 from skillweave.core.interfaces import StateSpec
+from skillweave.dynamics import stacking
 from skillweave.dynamics.mlp import LOG_STD_MAX as STEP_MAX
 from skillweave.dynamics.mlp import LOG_STD_MIN as STEP_MIN
 from skillweave.dynamics.mlp import MLPDynamics
@@ -153,3 +157,13 @@ def test_status_probs_memo_is_only_used_for_the_same_states_and_weights():
     b.weights = [w + 1.0 for w in b.weights]  # new weights after the pass: the memo no longer applies
     assert not np.array_equal(b.status_probs(s), memo)
     assert np.array_equal(b.status_probs(s), _twin(b).status_probs(s))
+
+
+def test_the_stack_cache_keeps_no_model_alive():
+    models = [MLPDynamics(3, 8, seed=i) for i in range(2)]
+    MLPDynamics.sample_many(models, np.zeros((1, 3)), 2, 2, np.random.default_rng(0))
+    refs = [weakref.ref(m) for m in models]
+    n = len(stacking._ENTRIES)
+    del models
+    gc.collect()
+    assert all(r() is None for r in refs) and len(stacking._ENTRIES) == n - 1

@@ -11,26 +11,35 @@ being silently ignored by a stale stack; assign a new array instead.
 
 from __future__ import annotations
 
+import functools
 import operator
+import weakref
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-# groups of models kept; a composer has one group per batch key and level, a sweep a few composers
-CAPACITY = 64
+# groups of models kept (a composer has one per batch key; planners sample subsets of the library)
+CAPACITY = 16
+_ENTRIES: OrderedDict[tuple[Any, ...], _Entry] = OrderedDict()
 
 
 class _Entry:
     __slots__ = ("arrays", "models", "sources")
 
-    def __init__(self, models: tuple[Any, ...], sources: list[np.ndarray], arrays: list[np.ndarray]) -> None:
-        # Holding the models and their arrays keeps their ids from being reused while the entry lives.
-        self.models, self.sources, self.arrays = models, sources, arrays
+    def __init__(self, key: tuple[Any, ...], models: Sequence[Any], sources: list[np.ndarray],
+                 arrays: list[np.ndarray]) -> None:
+        # The entry goes when any of its models is garbage-collected, so a model's id is never reused while
+        # an entry keyed by it exists, and the cache keeps no model alive. Holding the source arrays keeps
+        # their ids from being reused while they are compared.
+        drop = functools.partial(_drop, _ENTRIES, key)
+        self.models = tuple(weakref.ref(m, drop) for m in models)
+        self.sources, self.arrays = sources, arrays
 
 
-_ENTRIES: OrderedDict[tuple[Any, ...], _Entry] = OrderedDict()
+def _drop(entries: OrderedDict[tuple[Any, ...], _Entry], key: tuple[Any, ...], _ref: Any) -> None:
+    entries.pop(key, None)
 
 
 def stacked(kind: str, models: Sequence[Any], arrays: Callable[[Any], list[np.ndarray]]) -> list[np.ndarray]:
@@ -55,7 +64,7 @@ def stacked(kind: str, models: Sequence[Any], arrays: Callable[[Any], list[np.nd
     out = [np.stack(sources[j::n]) for j in range(n)]
     for a in out:
         a.flags.writeable = False
-    _ENTRIES[key] = _Entry(tuple(models), sources, out)
+    _ENTRIES[key] = _Entry(key, models, sources, out)
     while len(_ENTRIES) > CAPACITY:
         _ENTRIES.popitem(last=False)  # the group stacked longest ago
     return out
