@@ -168,26 +168,29 @@ def solve_ik(
         PlanningFailure: if the residual stays above 2 mm / 0.02 rad.
     """
     q = np.array(q_seed, dtype=np.float64)
-    jacp = np.zeros((3, model.nv))
-    jacr = np.zeros((3, model.nv))
+    jac = np.zeros((6, model.nv))
     err = np.zeros(6)
+    reg, eye = damping * np.eye(6), np.eye(7)  # (loop invariants, hoisted: the same values every iteration)
     for _ in range(iters):
         data.qpos[arm_qpos_idx] = q
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         err[:3] = target_pos - data.site_xpos[site]
         cur = data.site_xmat[site].reshape(3, 3)
-        r = target_rot @ cur.T
-        err[3:] = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+        r = (target_rot @ cur.T).ravel()
+        err[3] = 0.5 * (r[7] - r[5])
+        err[4] = 0.5 * (r[2] - r[6])
+        err[5] = 0.5 * (r[3] - r[1])
         if np.linalg.norm(err[:3]) < tol and np.linalg.norm(err[3:]) < 10 * tol:
             break
-        mujoco.mj_jacSite(model, data, jacp, jacr, site)
-        J = np.vstack([jacp[:, arm_dof_idx], jacr[:, arm_dof_idx]])
-        JJt = J @ J.T + damping * np.eye(6)
+        mujoco.mj_jacSite(model, data, jac[:3], jac[3:], site)
+        J = jac[:, arm_dof_idx]
+        JJt = J @ J.T + reg
         dq = J.T @ np.linalg.solve(JJt, err)
-        null = np.eye(7) - J.T @ np.linalg.solve(JJt, J)
+        null = eye - J.T @ np.linalg.solve(JJt, J)
         dq += 0.1 * null @ (q_seed - q)
-        q = np.clip(q + np.clip(dq, -0.2, 0.2), q_low, q_high)
+        # np.clip's wrapper costs more than the IK step's arithmetic; minimum/maximum give the same values
+        q = np.minimum(np.maximum(q + np.minimum(np.maximum(dq, -0.2), 0.2), q_low), q_high)
     if np.linalg.norm(err[:3]) > 2e-3 or np.linalg.norm(err[3:]) > 2e-2:
         raise PlanningFailure(f"IK did not converge (position error {np.linalg.norm(err[:3]) * 1000:.1f} mm)")
     return q
