@@ -188,6 +188,8 @@ class MLPOutcomeModel:
         cls, models: Sequence[MLPOutcomeModel], states: np.ndarray, n_samples: int, rng: np.random.Generator
     ) -> list[OutcomeSample]:
         """One :class:`OutcomeSample` per model, all from the same start states (B, d)."""
+        if not models:
+            raise InvalidInputError("sample_outcome_many needs at least one model")
         m0 = models[0]
         key = m0.batch_key
         if any(m.batch_key != key for m in models):
