@@ -1,11 +1,14 @@
 """Thesis ch. 5, structured space: LfII on 2-D navigation — Tables 8–9, salience, Fig 35–36 (and Fig 33 graph).
 
-Each cell (strategy, seed) runs Algorithm 1 with the noisy expert for ``n_demos`` demonstrations, then
+Each cell (demonstrator, strategy, seed) runs Algorithm 1 with the noisy expert or the simulated 8-direction
+keyboard for ``n_demos`` demonstrations, then
 - Table 8: success of π from uniform starts in each region k (x between target k−1 and k, y ∈ ±π/2,
   already having visited k targets), reaching target k within ``eval_horizon`` steps;
 - Table 9: IoU of the best-matching node with each target disc (radius 0.2);
 - graph: edges before/after pruning with the demonstrations' node sequences;
-- salience (on the first ``salience_seeds`` seeds): option 1 (avoidance search) and option 2 (simulated Q&A).
+- salience (first demonstrator, first ``salience_seeds`` seeds): option 1 (avoidance search) and option 2 (Q&A);
+- an MP4 per (demonstrator, strategy) of the first demonstration the robot may intervene in.
+The first demonstrator's tables are at the top of ``lfii-navigation.json``, each other's under its name.
 """
 
 from __future__ import annotations
@@ -21,15 +24,21 @@ import numpy as np
 from skillweave.core.results import SeedSplit, quartiles, rate_with_interval, seed_ranges, write_results
 from skillweave.core.validation import InvalidInputError
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
-from skillweave.interact.demonstrators import Demonstrator, ExpertDemonstrator, KeyboardDemonstrator, SimulatedKeys
-from skillweave.interact.interventions import Strategy
-from skillweave.interact.lfii import LfiiConfig, run_lfii
+from skillweave.interact.interventions import Strategy, fit_floor
+from skillweave.interact.lfii import LfiiConfig, run_lfii, training_set
 from skillweave.interact.nodes import NodeGraph, NodeSet, best_iou
-from skillweave.interact.policy import GPPolicy
 from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
 from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks.navigation2d import MAPS, lfii_config
 from skillweave.tasks.navigation2d.avoidance import GridPolicy, NavAvoidanceSimulator
+from skillweave.tasks.navigation2d.evaluation import (
+    DEMONSTRATORS,
+    demonstration_record,
+    evaluate_regions,
+    make_demonstrator,
+    region_kept,
+)
+from skillweave.tasks.navigation2d.figures import demonstration_videos, demonstrations_figure, salience_figure
 
 NAME = "lfii-navigation"
 # Design seeds (issue 17): M, e_r, gain and k were chosen on seeds 0-7 (docs/interact.md); the pre-issue-17
@@ -62,10 +71,11 @@ class Config:
     lfii: Algorithm 1 settings (n_demos = 12 as in Tables 8–9).
     eval_starts: starts per region for Table 8.
     eval_horizon: steps allowed to reach the region's target (1.5× the expert's steps from the farthest start).
-    salience_seeds: seeds (from the first) on which salience is evaluated.
+    salience_seeds: seeds (from the first) on which salience is evaluated (first demonstrator only).
     n_candidates: option 1 interventions searched per seed (thesis 1e5).
     qa_samples: option 2 samples per node.
-    demonstrator: ``"expert"`` (Π: heading noise 0.1 rad, step 0.1) or ``"keyboard"`` (8 directions).
+    demonstrators: ``"expert"`` (Π: heading noise 0.1 rad, step 0.1) and/or ``"keyboard"`` (8 directions); the
+        first one's tables are the headline ones.
     grid_step: resolution of the gridded policy used for the option-1 rollouts.
     rollout_horizon: steps of an option-1 rollout.
     """
@@ -80,7 +90,7 @@ class Config:
     salience_seeds: int = 3
     n_candidates: int = 100_000
     qa_samples: int = 20
-    demonstrator: str = "expert"
+    demonstrators: tuple[str, ...] = DEMONSTRATORS
     grid_step: float = 0.1
     rollout_horizon: int = 250
 
@@ -94,52 +104,18 @@ def make_config(quick: bool, seeds: int | None) -> Config:
 
 
 def seed_split(cfg: Config) -> SeedSplit:
-    """Design seeds (``cfg.design_seeds``) and the evaluation seeds this config runs."""
+    """Design seeds (``cfg.design_seeds``) and the evaluation seeds this config runs (checks the config)."""
+    bad = [d for d in cfg.demonstrators if d not in DEMONSTRATORS] or ([] if cfg.demonstrators else ["(none)"])
+    if bad:
+        raise InvalidInputError(f"Config.demonstrators: {bad} not in {DEMONSTRATORS}")
     return SeedSplit(tuple(cfg.design_seeds), tuple(range(cfg.seed_offset, cfg.seed_offset + cfg.seeds)),
                      note="a seed s draws a run's initial demonstrations, expert noise and interventions (the same "
                      "for every strategy); Table 8's starts come from stream 10000 + s, salience from 20000 + s")
 
 
-
-
-def evaluate_regions(
-    policy: GPPolicy,
-    task: NavigationTask,
-    n: int,
-    horizon: int,
-    rng: np.random.Generator,
-    y_range: tuple[float, float] | None = None,
-) -> list[float]:
-    """Table 8: fraction of uniform starts in each region whose rollout reaches that region's target.
-
-    Starts: x uniform between target k−1 (or the start line) and target k, y uniform in ``y_range``
-    (default: the start distribution's ±π/2).
-    """
-    y_range = y_range or task.start_y_range
-    out = []
-    for k in range(task.n_targets):
-        lo, hi = task.region_x(k)
-        pos = np.column_stack([rng.uniform(lo, hi, n), rng.uniform(*y_range, n)])
-        phase = np.full(n, k)
-        for _ in range(horizon):
-            a = policy.predict(np.column_stack([pos, phase]))
-            pos = task.clip(pos + a)
-            phase = np.minimum(task.advance(pos, phase), k + 1)
-        out.append(float((phase > k).mean()))
-    return out
-
-
-def _region_kept(centers: np.ndarray, radii: np.ndarray, keep: np.ndarray, task: NavigationTask) -> list[bool]:
-    """A target region survives when some kept node's ball overlaps its disc."""
-    out = []
-    for tgt in task.targets:
-        d = np.linalg.norm(centers[keep] - tgt, axis=1)
-        out.append(bool(np.any(d < radii[keep] + task.radius)))
-    return out
-
-
-def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[str, Any]:
-    """One (strategy, seed): Algorithm 1, then Tables 8–9, graph pruning and (optionally) salience."""
+def run_cell(strategy: str, seed: int, seed_index: int, config: Config, demonstrator: str = "expert"
+             ) -> dict[str, Any]:
+    """One (demonstrator, strategy, seed): Algorithm 1, then Tables 8–9, graph pruning and (optionally) salience."""
     t0 = time.perf_counter()
     task = NavigationTask()
     maps = MAPS
@@ -147,13 +123,7 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
     # The same seed gives the same initial demonstrations for every strategy (paired comparison).
     rng = np.random.default_rng(seed)
     lcfg = replace(config.lfii, strategy=Strategy(strategy))
-    if config.demonstrator == "keyboard":
-        demonstrator: Demonstrator = KeyboardDemonstrator(SimulatedKeys(task.targets), step=0.1)
-    elif config.demonstrator == "expert":
-        demonstrator = ExpertDemonstrator(task.targets, step=0.1, noise=0.1)
-    else:
-        raise InvalidInputError(f"demonstrator must be 'expert' or 'keyboard', got {config.demonstrator!r}")
-    res = run_lfii(env, demonstrator, maps, lcfg, rng)
+    res = run_lfii(env, make_demonstrator(demonstrator, task), maps, lcfg, rng)
     t_lfii = time.perf_counter() - t0
     eval_rng = np.random.default_rng(10_000 + seed)  # same starts for every strategy
     table8 = evaluate_regions(res.policy, task, config.eval_starts, config.eval_horizon, eval_rng)
@@ -165,7 +135,9 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
     graph = NodeGraph(len(nodes))
     edges_before = graph.n_edges
     graph.prune([nodes.assign(maps.node_state(d.observations)) for d in res.demos])
+    x, y = training_set(res.demos, maps)
     out: dict[str, Any] = {
+        "demonstrator": demonstrator,
         "strategy": strategy,
         "seed": seed,
         "table8": table8,
@@ -178,9 +150,10 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
         "total_steps": int(sum(len(d) for d in res.demos)),
         "interventions": int(sum(np.sum(np.diff(d.intervened.astype(int), prepend=0) == 1) for d in res.demos)),
         "demos_succeeded": int(sum(d.success for d in res.demos)),
+        "fit_floor": fit_floor(res.policy.predict(x), y),
         "seconds_lfii": t_lfii,
     }
-    if seed_index < config.salience_seeds:
+    if seed_index < config.salience_seeds and demonstrator == config.demonstrators[0]:
         t1 = time.perf_counter()
         srng = np.random.default_rng(20_000 + seed)
         grid = GridPolicy(res.policy, task, config.grid_step)
@@ -193,8 +166,8 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
             name: {
                 "candidates_before": len(nodes),
                 "candidates_after": int(flags.sum()),
-                "true_regions_kept": int(sum(_region_kept(centers, radii, flags, task))),
-                "regions_kept": _region_kept(centers, radii, flags, task),
+                "true_regions_kept": int(sum(region_kept(centers, radii, flags, task))),
+                "regions_kept": region_kept(centers, radii, flags, task),
                 "salient": flags.tolist(),
             }
             for name, flags in (("option1", opt1.salient), ("option2", opt2))
@@ -210,6 +183,7 @@ def run_cell(strategy: str, seed: int, seed_index: int, config: Config) -> dict[
             "adjacency": np.argwhere(np.triu(graph.adjacency)).tolist(),
             "demos": [{"xy": d.observations[:, :2].tolist(), "intervened": d.intervened.tolist()} for d in res.demos],
         }
+        out["video"] = demonstration_record(res.demos[lcfg.n_initial])  # the first the robot may push in
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -244,18 +218,9 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
         ]
         results["table9_quartiles"][s] = {k: np.round(v, 4).tolist() for k, v in quartiles(t9).items()}
         sal = [c["salience"] for c in mine if "salience" in c]
-        per: dict[str, Any] = {
-            key: float(np.mean([c[key] for c in mine]))
-            for key in (
-                "n_nodes",
-                "edges_before",
-                "edges_after",
-                "pushed_steps",
-                "total_steps",
-                "interventions",
-                "demos_succeeded",
-            )
-        }
+        keys = ("n_nodes", "edges_before", "edges_after", "pushed_steps", "total_steps", "interventions",
+                "demos_succeeded", "fit_floor")
+        per: dict[str, Any] = {key: float(np.mean([c[key] for c in mine])) for key in keys}
         if sal:
             per["salience"] = {
                 opt: {
@@ -278,86 +243,29 @@ def _aggregate(cells: list[dict[str, Any]], config: Config) -> dict[str, Any]:
 
 
 def _targets(results: dict[str, Any], config: Config) -> dict[str, bool]:
-    """Issue target: conditional LfII best (ties allowed) in regions 1–3 of both tables."""
+    """Issue targets: conditional LfII best (ties allowed) in regions 1–3 of both tables; against no
+    interventions (issue 19): at least as good in Table 8 and better in Table 9, every region."""
     if "conditional_lfii" not in config.strategies:
         return {}
-    out = {}
-    for table in ("table8", "table9"):
-        t = results[table]
+    out, t8, t9 = {}, results["table8"], results["table9"]
+    for name, t in (("table8", t8), ("table9", t9)):
         for k in (1, 2, 3):
-            out[f"{table}_region{k}"] = all(t["conditional_lfii"][k] >= t[s][k] - 1e-9 for s in t)
+            out[f"{name}_region{k}"] = all(t["conditional_lfii"][k] >= t[s][k] - 1e-9 for s in t)
+    for k in range(len(t8.get("none", []))):
+        out[f"vs_none_table8_region{k}"] = t8["conditional_lfii"][k] >= t8["none"][k] - 1e-9
+        out[f"vs_none_table9_region{k}"] = t9["conditional_lfii"][k] > t9["none"][k]
     return out
 
 
 def _figures(cells: list[dict[str, Any]], config: Config, out_dir: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Circle
-
-    task = NavigationTask()
-    firsts = {c["strategy"]: c for c in cells if "figure" in c}
-    names = [s for s in config.strategies if s in firsts]
-    paths = []
-
-    # Fig 35: nodes (light), salient after option 1 / option 2, true regions (red).
-    rows = ("all nodes", "salient: option 1 (avoidance)", "salient: option 2 (Q&A)")
-    fig, axes = plt.subplots(3, len(names), figsize=(4.2 * len(names), 5.0), squeeze=False)
-    for j, s in enumerate(names):
-        c, fg = firsts[s], firsts[s]["figure"]
-        flags = [np.ones(len(fg["radii"]), bool)]
-        for opt in ("option1", "option2"):
-            none = np.zeros(len(fg["radii"]), bool)
-            flags.append(np.array(c["salience"][opt]["salient"]) if "salience" in c else none)
-        for i, keep in enumerate(flags):
-            ax = axes[i, j]
-            for (cx, cy), r, k in zip(fg["centers"], fg["radii"], keep):
-                if k:
-                    ax.add_patch(Circle((cx, cy), r, color="tab:blue", alpha=0.25))
-            for tx, ty in task.targets:
-                ax.add_patch(Circle((tx, ty), task.radius, color="tab:red", alpha=0.6))
-            ax.set_xlim(-0.5, 4 * np.pi + 0.5)
-            ax.set_ylim(-2.2, 2.2)
-            ax.set_aspect("equal")
-            ax.set_title(f"{s}: {rows[i]} ({int(np.sum(keep))})", fontsize=8)
-    fig.tight_layout()
-    p = out_dir / f"{NAME}_fig35.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(str(p))
-
-    # Fig 36-style: the demonstrations with intervened segments marked; plus the pruned graph (Fig 33 G2).
-    fig, axes = plt.subplots(2, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
-    for j, s in enumerate(names):
-        fg = firsts[s]["figure"]
-        ax = axes[0, j]
-        for d in fg["demos"]:
-            xy, pushed = np.array(d["xy"]), np.array(d["intervened"], bool)
-            ax.plot(xy[:, 0], xy[:, 1], lw=0.7, color="0.4")
-            seg = np.flatnonzero(pushed)
-            ax.scatter(xy[seg, 0], xy[seg, 1], s=3, color="tab:orange", zorder=3)
-        for tx, ty in task.targets:
-            ax.add_patch(Circle((tx, ty), task.radius, color="tab:red", alpha=0.6))
-        ax.set_title(f"{s}: demonstrations (orange: intervened)", fontsize=8)
-        ax.set_aspect("equal")
-        ax.set_xlim(-0.5, 4 * np.pi + 0.5)
-        ax.set_ylim(-2.5, 2.5)
-        ax = axes[1, j]
-        centers = np.array(fg["centers"])
-        for a, b in fg["adjacency"]:
-            ax.plot(centers[[a, b], 0], centers[[a, b], 1], lw=0.5, color="tab:green")
-        ax.scatter(centers[:, 0], centers[:, 1], s=6, color="tab:blue")
-        ax.set_title(f"{s}: pruned graph ({len(fg['adjacency'])} edges)", fontsize=8)
-        ax.set_aspect("equal")
-        ax.set_xlim(-0.5, 4 * np.pi + 0.5)
-        ax.set_ylim(-2.5, 2.5)
-    fig.tight_layout()
-    p = out_dir / f"{NAME}_fig36.png"
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    paths.append(str(p))
-    return paths
+    lead = config.demonstrators[0]
+    firsts = {c["strategy"]: c for c in cells if "figure" in c and c["demonstrator"] == lead}
+    firsts = {s: firsts[s] for s in config.strategies if s in firsts}
+    paths = [str(salience_figure(firsts, out_dir / f"{NAME}_fig35.png")),
+             str(demonstrations_figure(firsts, out_dir / f"{NAME}_fig36.png"))]
+    records = {f"{c['demonstrator']}_{c['strategy']}": c["video"] for c in cells if "video" in c}
+    strips = [f"{d}_conditional_lfii" for d in config.demonstrators]
+    return paths + [str(out_dir / n) for n in demonstration_videos(records, out_dir, f"{NAME}_demo", strips)]
 
 
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
@@ -366,7 +274,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     split = seed_split(config)
     seeds = list(split.evaluation)
     cells = [
-        {"strategy": s, "seed": seed, "seed_index": i, "config": config}
+        {"strategy": s, "seed": seed, "seed_index": i, "config": config, "demonstrator": d}
+        for d in config.demonstrators
         for i, seed in enumerate(seeds)
         for s in config.strategies
     ]
@@ -374,11 +283,15 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     cells.sort(key=lambda c: c["seed_index"] >= config.salience_seeds)
     outputs = run_cells(run_cell, cells, backend, desc=NAME)
     t_cells = time.perf_counter() - t0
-    results = _aggregate(outputs, config)
+    lead, *others = config.demonstrators
+    results = _aggregate([c for c in outputs if c["demonstrator"] == lead], config)
+    results["demonstrator"] = lead
+    for d in others:
+        results[d] = _aggregate([c for c in outputs if c["demonstrator"] == d], config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     results["figures"] = _figures(outputs, config, out_dir)
-    results["cells"] = [{k: v for k, v in c.items() if k != "figure"} for c in outputs]
+    results["cells"] = [{k: v for k, v in c.items() if k not in ("figure", "video")} for c in outputs]
     durations = {"cells_s": t_cells, "total_s": time.perf_counter() - t0}
     write_results(out_dir, NAME, results, config=config, seeds=split.to_json(), durations=durations)
     return results

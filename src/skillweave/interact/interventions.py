@@ -45,6 +45,13 @@ class InterventionConfig:
         eps_magnitude: random_eps push length (the expert's step size); a one-step push.
         explore_epsilon: ε-greedy variant of the conditional trigger: with this probability the threshold is 1.
         max_action_norm: executed steps are shortened to this norm (the robot's limit).
+        floor_factor: the threshold is max(e_r, floor_factor · fit floor), where the fit floor
+            (:attr:`InterventionController.fit_floor`) is the mean cosine distance between π and the very
+            commands it was fitted on — the disagreement with this demonstrator that no amount of learning
+            removes (heading noise; a keyboard's 45° quantisation against a smooth π). Below it the window
+            mean can only drop under e_r by luck, so the robot would hardly ever intervene. A demonstrator
+            whose floor is well under e_r (the expert's ≈ 0.005) keeps e_r exactly. 0: e_r is absolute, as
+            in the thesis.
     """
 
     window: int = 10
@@ -55,12 +62,15 @@ class InterventionConfig:
     eps_magnitude: float = 0.1
     explore_epsilon: float = 0.0
     max_action_norm: float = 0.5
+    floor_factor: float = 1.5
 
     def __post_init__(self) -> None:
         if self.window < 1:
             raise InvalidInputError(f"window must be >= 1, got {self.window}")
         if not 0 < self.gain <= 1:
             raise InvalidInputError(f"gain must be in (0, 1], got {self.gain}")
+        if self.floor_factor < 0:
+            raise InvalidInputError(f"floor_factor must be >= 0, got {self.floor_factor}")
         if self.magnitude < 0 or self.eps_magnitude < 0:
             raise InvalidInputError("intervention magnitudes must be non-negative")
 
@@ -72,6 +82,12 @@ def cosine_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     dot = (a * b).sum(-1)
     ok = (na > 1e-12) & (nb > 1e-12)
     return np.where(ok, 1.0 - dot / np.where(ok, na * nb, 1.0), 1.0)
+
+
+def fit_floor(policy_actions: np.ndarray, commands: np.ndarray) -> float:
+    """Mean cosine distance between π's actions (n, d) at its training inputs and the commands (n, d) it was
+    fitted on: how closely π can agree with this demonstrator at best (see ``floor_factor``)."""
+    return float(cosine_distance(policy_actions, commands).mean()) if len(commands) else 0.0
 
 
 def random_direction(d: int, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
@@ -117,6 +133,7 @@ class InterventionController:
         self.strategy = Strategy(strategy)
         self.config = config
         self.rng = rng
+        self.fit_floor = 0.0  # set after each refit of π (see fit_floor); 0 until then
         self.reset()
 
     def reset(self) -> None:
@@ -138,6 +155,11 @@ class InterventionController:
             return float("nan")
         return float(np.mean(self._window))
 
+    @property
+    def threshold(self) -> float:
+        """What Δπ is compared with: max(e_r, floor_factor · fit floor)."""
+        return max(self.config.threshold, self.config.floor_factor * self.fit_floor)
+
     def _start(self, direction: np.ndarray, magnitude: float, duration: int, gain: float) -> None:
         self._target = magnitude * direction
         self._offset = np.zeros_like(direction)
@@ -155,7 +177,7 @@ class InterventionController:
             return
         if len(self._window) < cfg.window:
             return
-        threshold = 1.0 if self.rng.random() < cfg.explore_epsilon else cfg.threshold
+        threshold = 1.0 if self.rng.random() < cfg.explore_epsilon else self.threshold
         if float(np.mean(self._window)) <= threshold:
             if s is Strategy.CONDITIONAL_LFII:
                 direction = orthogonal_direction(policy_action, self.rng)

@@ -22,7 +22,7 @@ import numpy as np
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.interact.demonstrators import Demonstrator
-from skillweave.interact.interventions import InterventionConfig, InterventionController, Strategy
+from skillweave.interact.interventions import InterventionConfig, InterventionController, Strategy, fit_floor
 from skillweave.interact.nodes import NodeConfig, NodeSet
 from skillweave.interact.policy import GPPolicy, GPPolicyConfig
 
@@ -172,6 +172,8 @@ def run_lfii(
         elif nodes is not None:
             nodes.update(node_obs)
         if i + 1 >= config.n_initial:
-            policy.fit(*training_set(demos, maps))
+            x, y = training_set(demos, maps)
+            policy.fit(x, y)
+            active.fit_floor = fit_floor(policy.predict(x), y)
     assert nodes is not None
     return LfiiResult(demos=demos, policy=policy, nodes=nodes)
