@@ -23,7 +23,7 @@ from skillweave.core.validation import InvalidInputError
 from skillweave.data.recorder import EpisodeRecorder, load_episodes
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
 from skillweave.interact.demonstrators import EIGHT_DIRECTIONS, KeyboardDemonstrator
-from skillweave.interact.interventions import InterventionController, Strategy
+from skillweave.interact.interventions import InterventionController, Strategy, fit_floor
 from skillweave.interact.lfii import Demonstration, LfiiConfig, training_set
 from skillweave.interact.nodes import NodeSet
 from skillweave.interact.policy import GPPolicy
@@ -107,6 +107,7 @@ class TeleopStore:
         self.policy = GPPolicy(self.config.lfii.policy)
         self.demos: list[Demonstration] = []
         self.nodes: NodeSet | None = None
+        self.fit_floor = 0.0
         # tabs run on their own worker threads but share D, V and π: writes and π queries take turns
         self.lock = threading.RLock()
         for ep in load_episodes(self.data_dir):
@@ -123,7 +124,9 @@ class TeleopStore:
         elif self.nodes is not None:
             self.nodes.update(node_obs)
         if len(self.demos) >= cfg.n_initial:
-            self.policy.fit(*training_set(self.demos, MAPS))
+            x, y = training_set(self.demos, MAPS)
+            self.policy.fit(x, y)
+            self.fit_floor = fit_floor(self.policy.predict(x), y)  # raises the trigger's e_r for a keyboard
 
     @property
     def lfii_ready(self) -> bool:
@@ -177,6 +180,7 @@ class TeleopSession:
         self.obs, _ = self.env.reset(seed=seed)
         strategy = Strategy.CONDITIONAL_LFII if (self.lfii_on and self.store.lfii_ready) else Strategy.NONE
         self.controller = InterventionController(strategy, self.cfg.lfii.intervention, self.rng)
+        self.controller.fit_floor = self.store.fit_floor
         self.observations: list[np.ndarray] = [self.obs]
         self.commands: list[np.ndarray] = []
         self.executed: list[np.ndarray] = []
@@ -280,7 +284,7 @@ class TeleopSession:
             "push": None if self.last_push is None else [float(v) for v in self.last_push],
             "alignment": None if np.isnan(a) else float(a),
             "trigger_alignment": self.trigger_alignment,
-            "threshold": float(self.cfg.lfii.intervention.threshold),
+            "threshold": float(self.controller.threshold),
             "strategy": self.controller.strategy.value,
             "lfii_on": self.lfii_on,
             "lfii_ready": self.store.lfii_ready,
