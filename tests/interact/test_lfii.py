@@ -69,6 +69,11 @@ def test_reproduction_writes_tables_and_salience(tmp_path):
         for rate, (lo, hi) in zip(doc["table8"][s], doc["table8_wilson95"][s]):
             assert lo <= rate <= hi and hi - lo > 0.1  # 20 starts per region: a wide interval
         assert doc["table9_quartiles"][s]["median"] == doc["table9"][s]  # one seed
+        kb = doc["keyboard"]  # issue 19: the keyboard demonstrator's tables beside the expert's, same seeds
+        assert len(kb["table8"][s]) == 4 and len(kb["table9"][s]) == 4 and len(kb["table8_wilson95"][s]) == 4
+        assert (tmp_path / f"lfii-navigation_demo_keyboard_{s}.mp4").stat().st_size > 1000
+    assert doc["demonstrator"] == "expert" and "salience" not in doc["keyboard"]["per_strategy"]["conditional_lfii"]
+    assert {c["demonstrator"] for c in doc["cells"]} == {"expert", "keyboard"}
     # headline (Table 9): conditional LfII's interventions make nodes that cover the target regions 1-3, which
     # plain demonstrations (none, random ε) leave uncovered (IoU ≈ 0.01-0.05 at this size; LfII 0.2-0.45 on
     # seeds 20000-20002 and 30000)
