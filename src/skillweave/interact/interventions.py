@@ -48,7 +48,7 @@ class InterventionConfig:
         floor_factor: the threshold is max(e_r, floor_factor · fit floor), where the fit floor
             (:attr:`InterventionController.fit_floor`) is the mean cosine distance between π and the very
             commands it was fitted on — the disagreement with this demonstrator that no amount of learning
-            removes (heading noise; a keyboard's 45° quantisation against a smooth π). Below it the window
+            removes (heading noise; a keyboard's 45° key spacing against a smooth π). Below it the window
             mean can only drop under e_r by luck, so the robot would hardly ever intervene. A demonstrator
             whose floor is well under e_r (the expert's ≈ 0.005) keeps e_r exactly. 0: e_r is absolute, as
             in the thesis.
