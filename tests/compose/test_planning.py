@@ -13,7 +13,7 @@ from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.planning import BeamPlanner, MCTSPlanner, PlanResult
 from skillweave.core.validation import InvalidInputError
 from skillweave.experiments import sequence_planning as sp
-from skillweave.tasks.detour import DetourEncoder, DetourEnv
+from skillweave.tasks.detour import DetourEncoder, DetourEnv, make_library
 
 EVAL = [20_000 + i for i in range(6)]
 WALL_TOP = 6.2
@@ -89,7 +89,7 @@ def test_node_counts_and_shapes(setup):
 
 def test_planner_and_lookahead_do_not_mix(setup):
     _, models = setup
-    lib = sp.make_library()
+    lib = make_library()
     for s in lib:
         s.dynamics = models["outcome"][s.name]
     with pytest.raises(InvalidInputError, match=r"replaces ComposerConfig\.lookahead"):
@@ -100,12 +100,16 @@ def test_planner_and_lookahead_do_not_mix(setup):
         MCTSPlanner(leaves=0)
 
 
-def test_stall_cooldown_is_measured(setup):
+def test_progress_aware_selection_escapes_the_pocket(setup):
     cfg, models = setup
     a = sp.evaluate(sp.make_composer(models, cfg), EVAL[:3], models["gse"])
     b = sp.evaluate(sp.make_composer(models, cfg, stall=True), EVAL[:3], models["gse"])
+    c = sp.evaluate(sp.make_composer(models, cfg, progress=True), EVAL[:3], models["gse"])
     p = sp.evaluate(sp.make_composer(models, cfg, BeamPlanner(depth=3)), EVAL[:3], models["gse"])
     assert a["wasted_activations_mean"] > 3 and b["wasted_activations_mean"] > 3  # the cooldown alone cannot escape
+    assert a["success_rate"] == b["success_rate"] == 0.0 and a["repeated_stalls_mean"] > 1
+    # the plateau memory discounts every way back into the pocket: greedy leaves it and reaches the goal
+    assert c["success_rate"] == 1.0 and c["wasted_activations_mean"] < a["wasted_activations_mean"]
     assert p["wasted_activations_mean"] < 1 and p["nodes_max"] > 9
 
 

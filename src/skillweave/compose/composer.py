@@ -70,6 +70,14 @@ class ComposerConfig:
             the skill sits out this many decisions (``None``: never), so a skill that stopped making progress
             is not re-selected indefinitely.
         stall_tolerance: the least rise of G over an activation that counts as progress.
+        stall_penalty: progress-aware selection (``None``: off). An activation that did not raise the episode's
+            best goal score so far by more than ``stall_tolerance`` marks its end state as a *plateau*; at every
+            later decision a skill's score drops by this much per plateau state within ``stall_radius`` of its
+            predicted end (mean over the samples), until the episode sets a new best (then the memory clears).
+            A skill that just made no progress is predicted to end there again, so it is not re-selected
+            indefinitely, and neither is any other way back onto the plateau; nothing is excluded outright.
+        stall_radius: Euclidean radius in planning-state units within which a predicted end counts as a
+            plateau state.
         inference_threads: torch/BLAS threads while deciding (``None``: leave them). One thread keeps a
             decision's latency independent of other load on the machine (measured in
             ``benchmarks/bench_composer.py``).
@@ -88,6 +96,8 @@ class ComposerConfig:
     lookahead_discount: float = 1.0
     stall_cooldown: int | None = None
     stall_tolerance: float = 0.0
+    stall_penalty: float | None = None
+    stall_radius: float = 1e-6
     inference_threads: int | None = 1
 
     def __post_init__(self) -> None:
@@ -409,6 +419,7 @@ class Composer:
             for k in range(cfg.max_activations):
                 exclude = cooldown.excluded()
                 dec = self.decide(obs, rng, exclude)
+                cooldown.discount(self, dec)
                 mean, std = _end_stats(dec.predicted)
                 record = DecisionRecord(
                     index=k,
@@ -448,7 +459,7 @@ class Composer:
                     reward=reward,
                     message=res.message,
                 )
-                if cfg.stall_cooldown is not None and res.status is not SkillStatus.RUNNING:
+                if cooldown.tracks_progress and res.status is not SkillStatus.RUNNING:
                     record.outcome.score_after = cooldown.check_progress(self, skill.name, dec.state, after)
                 if res.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
                     trace.faults.append({"decision": k, "skill": skill.name, "status": res.status.value,
@@ -491,6 +502,8 @@ class Cooldowns:
         self.config = config
         self.left: dict[str, int] = {}
         self.n_faults: dict[str, int] = defaultdict(int)
+        self.plateau: list[np.ndarray] = []  # ends of activations without a new best G since the last one
+        self.best = -np.inf  # the episode's best G so far (with stall_penalty)
 
     def excluded(self) -> set[str]:
         """The skills left out of the next decision."""
@@ -510,16 +523,45 @@ class Cooldowns:
         else:
             self.left[name] = round(cfg.fault_cooldown * cfg.fault_backoff ** (self.n_faults[name] - 1))
 
+    @property
+    def tracks_progress(self) -> bool:
+        """Whether activations are scored for progress (``stall_cooldown`` or ``stall_penalty`` is set)."""
+        return self.config.stall_cooldown is not None or self.config.stall_penalty is not None
+
     def check_progress(self, composer: Composer, name: str, before: np.ndarray, after: np.ndarray) -> float:
-        """Score the planning states before and after ``name``'s activation; a rise of no more than
-        ``stall_tolerance`` sets its stall cooldown. Returns G(after). (Call only with ``stall_cooldown`` set.)"""
+        """Score the planning states before and after ``name``'s activation: a rise of no more than
+        ``stall_tolerance`` over G(before) sets its stall cooldown; one of no more than that over the episode's
+        best G so far marks the state after as a plateau for ``stall_penalty`` (a new best clears them).
+        Returns G(after). (Call only when :attr:`tracks_progress`.)"""
         cfg = self.config
-        assert cfg.stall_cooldown is not None
         with inference_threads(cfg.inference_threads):
             g = np.asarray(composer.scorer.score(np.stack([before, after])), np.float64).reshape(-1)
-        if g[1] - g[0] <= cfg.stall_tolerance:
+        if cfg.stall_cooldown is not None and g[1] - g[0] <= cfg.stall_tolerance:
             self.left[name] = max(self.left.get(name, 0), cfg.stall_cooldown)
+        if cfg.stall_penalty is not None:
+            best = max(self.best, float(g[0]))
+            if g[1] - best > cfg.stall_tolerance:
+                self.plateau.clear()
+            else:
+                self.plateau.append(np.asarray(after, np.float64))
+            self.best = max(best, float(g[1]))
         return float(g[1])
+
+    def discount(self, composer: Composer, decision: Decision) -> None:
+        """Lower the scores of skills predicted to end on a plateau state (``stall_penalty``) and re-take the
+        argmax, in place."""
+        if not self.plateau:
+            return
+        cfg = self.config
+        assert cfg.stall_penalty is not None
+        marks = np.stack(self.plateau)  # (M, d)
+        for n, pred in decision.predicted.items():
+            if decision.scores.get(n) is None:
+                continue
+            ends = pred[:, -1, :]  # (S, d)
+            near = np.linalg.norm(ends[:, None, :] - marks[None], axis=-1) <= cfg.stall_radius  # (S, M)
+            decision.scores[n] = decision.scores[n] - cfg.stall_penalty * float(near.sum(1).mean())  # type: ignore[operator]
+        decision.chosen = composer._argmax(decision.scores)
 
 
 def sample_ends(skills: Sequence[Skill], states: np.ndarray, n: int, rng: np.random.Generator,

@@ -34,8 +34,8 @@ class ComposedSkill(Skill):
     Args:
         composer: the inner composer (its skills, goal scorer, encoder and config: ``max_activations`` bounds
             the inner decisions of one activation, ``max_steps_per_activation`` each inner activation,
-            ``fault_cooldown`` / ``fault_backoff`` / ``stall_cooldown`` which inner skills sit out, as in
-            :meth:`Composer.run`).
+            ``fault_cooldown`` / ``fault_backoff`` / ``stall_cooldown`` / ``stall_penalty`` which inner skills
+            sit out or are discounted, as in :meth:`Composer.run`).
         name: the skill's name in the outer library.
         can_start: I_ω on the shared state; default: some inner skill can start.
         termination: the composed skill's goal on the shared state (bool or probability ≥ 0.5 counts),
@@ -153,6 +153,7 @@ class ComposedSkill(Skill):
             self.finish(SkillStatus.TIMEOUT, f"inner activation budget {cfg.max_activations} spent")
             return True
         dec = self.composer.decide(shared_state, self.rng, self._cooldown.excluded())
+        self._cooldown.discount(self.composer, dec)
         self._cooldown.decided()
         self._decisions += 1
         if dec.chosen is None:
@@ -169,7 +170,7 @@ class ComposedSkill(Skill):
         name, r = self._run.skill.name, self._run.skill.result()
         self._inner.append({"skill": name, "status": r.status.value, "steps": r.steps, "message": r.message,
                             "scores": dict(self._scores)})
-        if self.composer.config.stall_cooldown is not None:
+        if self._cooldown.tracks_progress:
             self._cooldown.check_progress(self.composer, name, self._start, self.composer.encode(shared_state))
         if r.status in (SkillStatus.FAILURE, SkillStatus.VIOLATION):
             self._cooldown.faulted(name)

@@ -1,4 +1,5 @@
-"""Per-episode measures of a composed detour run."""
+"""Per-episode measures of a composed run (any :class:`~skillweave.compose.Trace` and goal scorer; used on the
+detour and on KeyDoor)."""
 
 from __future__ import annotations
 
@@ -23,3 +24,19 @@ def wasted_activations(trace: Any, scorer: Any, tolerance: float = 1e-3) -> int:
     if trace.success and len(rise):
         rise[-1] = np.inf
     return int((rise <= tolerance).sum())
+
+
+def repeated_stalls(trace: Any, scorer: Any, tolerance: float = 1e-3) -> int:
+    """Activations that re-select the skill whose previous activation in the episode was wasted (did not raise
+    the goal score by more than ``tolerance``): the repetition that progress-aware selection is meant to stop."""
+    ran = [d.chosen for d in trace.decisions if d.outcome is not None]
+    rise = progress_per_activation(trace, scorer)
+    stalled: set[str] = set()
+    n = 0
+    for name, r in zip(ran, rise):
+        n += name in stalled
+        if r <= tolerance:
+            stalled.add(name)
+        else:
+            stalled.discard(name)
+    return n
