@@ -3,6 +3,7 @@
 
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from skillweave.experiments import specification_aware as sa
@@ -12,7 +13,7 @@ from skillweave.skills.guard import SpecificationGuard
 from skillweave.tasks.tabletop import ROUTES
 
 SMALL = replace(sa.make_config(quick=True), n_collect=12, spec_scenes=24, spec_steps=120, gse_epochs=60,
-                eval_seeds=20)
+                eval_seeds=20, rule_scenes=6)
 
 
 @pytest.fixture(scope="module")
@@ -32,6 +33,20 @@ def test_specification_reduces_careful_violations_within_the_success_bound(model
     assert base["violation_rate"] >= 0.2  # the unconstrained composer often passes near an item
     assert spec["violation_rate"] < base["violation_rate"] - 0.15
     assert spec["success_rate"] >= base["success_rate"] - 0.1
+
+
+@pytest.mark.slow
+def test_rule_envelope_is_a_hard_constraint_on_the_routes(models):
+    assert isinstance(models["rules"]["aggressive"], dict)  # a length rule: Eq. 14 cannot express it
+    composer, adapters = sa.make_composer(models, SMALL, "careful", rules=True)
+    assert any(isinstance(a, sa.RuleValidity) for a in adapters) and len(adapters) == 3
+    eps = sa.run_episodes(composer, adapters, sa.evaluation_seeds(SMALL))
+    rv = next(a for a in adapters if isinstance(a, sa.RuleValidity))
+    rv.set_scene(eps[0]["scene"])
+    straight = np.linspace([0.08, 0.08], [0.92, 0.92], 20)[None]  # the diagonal, where the items lie
+    assert rv.proba_paths(straight)[0] == 0.0
+    ruled = sa.summarise(eps, "careful")
+    assert ruled["violation_rate"] <= _summary(models, "careful")["violation_rate"]
 
 
 @pytest.mark.slow

@@ -52,3 +52,36 @@ def test_cost_map_path_respects_t_min():
     path = plan_path(cmap, tuple(DRILL_START.astype(int)), tuple(DRILL_GOAL.astype(int)))
     assert np.allclose(path[0], DRILL_START) and np.allclose(path[-1], DRILL_GOAL)
     assert np.linalg.norm(path[:, None] - OBJECTS[None], axis=-1).min() > 40
+
+
+def _tabletop(user_type: str, n_scenes: int = 5, seed: int = 3):
+    from skillweave.specify.tabletop import make_split
+
+    split = make_split(np.random.default_rng(seed), n_scenes, 8, "train", (user_type,))
+    trs = [t for ts in split.trajectories for t in ts]
+    scenes = [split.scenes[i] for i, ts in enumerate(split.trajectories) for _ in ts]
+    return trs, scenes, np.concatenate(split.valid)
+
+
+def test_tabletop_envelopes_recover_the_user_types_clearance_rules():
+    from skillweave.specify.rules import RuleValidity, fit_scene_rules, type_distances
+    from skillweave.specify.scenes import ITEM_TYPES
+
+    glass = f"R_{ITEM_TYPES.index('glass') + 1}"
+    careful = fit_scene_rules(*_tabletop("careful"))
+    lo, hi = careful.bounds["T_min"]  # true rule: clearance 0.04 from every item = 41 units (distances + 1)
+    assert lo <= 41 <= hi
+    normal = fit_scene_rules(*_tabletop("normal"))  # only glasses matter: touching other items is allowed
+    assert normal.bounds["T_min"] == (0, 0) and normal.bounds[glass][0] <= 41 <= normal.bounds[glass][1]
+    with pytest.raises(InfeasibleRulesError):  # a path-length rule is outside Eq. 14
+        fit_scene_rules(*_tabletop("aggressive"))
+    trs, scenes, valid = _tabletop("careful", 2, seed=11)
+    assert type_distances(trs[0], scenes[0], nearest=True).shape == (1, len(ITEM_TYPES))
+    rv = RuleValidity(careful, point="mid")
+    agree = []
+    for t, s, v in zip(trs, scenes, valid):  # held-out scenes: the mid-envelope rule judges as the user does
+        rv.set_scene(s)
+        agree.append(rv.proba_paths(np.asarray(t)[None])[0] == float(v))
+    assert np.mean(agree) >= 0.9
+    strict = RuleValidity(careful, point="upper")
+    assert strict.t_min >= rv.t_min and (strict.radii >= rv.radii).all()

@@ -9,8 +9,10 @@ and the goal score is a weighted mean of the GSE and a :class:`~skillweave.scori
 path summary (the carried path's farthest point from the chord, decoded by ``apex_path`` into the
 single-bend curve through it), so the most valid admissible route wins. Ablations: the guard alone, the term
 alone, and ``with_spec_margin`` (both, judging every path and two copies bowed ± ``spec_margin`` sideways, the
-least validity counting). A violation is an
-executed (carried) path that the user type's true rule (:mod:`skillweave.specify.demonstrators`) rejects.
+least validity counting). ``with_rules`` adds the type's CP-SAT rule envelope (Eq. 14, per-item-type
+thresholds fitted on the same labels, :func:`~skillweave.specify.rules.fit_scene_rules`) as a hard initiation
+constraint on every route's predicted paths. A violation is an executed (carried) path that the user type's true
+rule (:mod:`skillweave.specify.demonstrators`) rejects.
 Writes ``specification-aware.json`` and ``specification-aware.png``.
 """
 
@@ -34,13 +36,14 @@ from skillweave.scoring.gse import GoalScoreEstimator, GSEConfig
 from skillweave.skills.guard import SpecificationGuard
 from skillweave.specify.demonstrators import USER_TYPES, is_valid
 from skillweave.specify.model import SpecificationConfig, SpecificationModel
+from skillweave.specify.rules import InfeasibleRulesError, RuleConfig, RuleValidity, fit_scene_rules
 from skillweave.specify.tabletop import make_split
 from skillweave.specify.validity import PathValidity
 from skillweave.sweep import SweepBackend
 from skillweave.tasks.tabletop import GSE_DIMS, ROUTES, TabletopEnv, apex_path, demonstrate, make_library, sequences
 
 NAME = "specification-aware"
-MODES = ("without_spec", "with_spec", "guard_only", "term_only", "with_spec_margin")
+MODES = ("without_spec", "with_spec", "guard_only", "term_only", "with_spec_margin", "with_rules")
 
 
 class _Identity:
@@ -67,7 +70,11 @@ class Config:
     guard_samples: int = 4
     n_samples: int = 4
     spec_margin: float = 0.03  # with_spec_margin: judge paths bowed by ± this too (= the demonstrators' band)
-    eval_seeds: int = 100
+    rule_point: str = "mid"  # RuleValidity: the middle of every threshold's envelope (see docs)
+    rule_scenes: int | None = None  # training scenes the rule envelope is fitted on (None: all spec_scenes)
+    rule_f_max: int = 1  # Eq. 14's attention buffer F_max (given): no point may enter a region
+    rule_time_limit_s: float = 60.0  # per CP-SAT solve (a guard against a hung solver, never reached)
+    eval_seeds: int = 300
     seed: int = 0
     quick: bool = False
 
@@ -90,7 +97,8 @@ def design_seeds(cfg: Config) -> dict[str, list[int]]:
     per user type, drawing that type's training scenes); all disjoint from evaluation."""
     return {"demonstrations": list(range(cfg.seed, cfg.seed + cfg.n_demos)),
             "collection": list(range(cfg.seed + 100, cfg.seed + 100 + cfg.n_collect)),
-            "specification_data": [cfg.seed + 1000 + i for i in range(len(USER_TYPES))]}
+            "specification_data": [cfg.seed + 1000 + i for i in range(len(USER_TYPES))],
+            "design_checks": list(range(5000, 5060))}  # scenes rule_point was chosen on
 
 
 def evaluation_seeds(cfg: Config) -> list[int]:
@@ -116,17 +124,27 @@ def learn_models(cfg: Config) -> dict[str, Any]:
                                                      sequences=tuple(sequences(len(ROUTES)))),
                                  max_steps_per_activation=80)
     outcome = {n: RetrievalModel(a, n_phases=cfg.n_phases, k=3) for n, a in log.items()}
-    spec = {}
+    spec, rules = {}, {}
     for t, s in zip(USER_TYPES, seeds["specification_data"]):
         split = make_split(np.random.default_rng(s), cfg.spec_scenes, cfg.spec_traj, "train", (t,))
         spec[t] = SpecificationModel(SpecificationConfig(user_types=(t,), steps=cfg.spec_steps,
                                                          seed=cfg.seed)).fit(split.all())
-    return {"gse": gse, "outcome": outcome, "spec": spec, "activations": {n: len(a) for n, a in log.items()}}
+        used = split.trajectories[: cfg.rule_scenes]
+        trs = [tr for ts in used for tr in ts]
+        scenes = [split.scenes[i] for i, ts in enumerate(used) for _ in ts]
+        try:
+            rules[t] = fit_scene_rules(trs, scenes, np.concatenate(split.valid[: cfg.rule_scenes]), cfg.rule_f_max,
+                                       RuleConfig(time_limit_s=cfg.rule_time_limit_s))
+        except InfeasibleRulesError as e:  # Eq. 14 cannot express this type's rule: no hard constraint
+            rules[t] = {"infeasible": True, "conflicting_examples": len(e.conflict), "examples": len(trs)}
+    return {"gse": gse, "outcome": outcome, "spec": spec, "rules": rules,
+            "activations": {n: len(a) for n, a in log.items()}}
 
 
 def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = None, guard: bool = True,
-                  term: bool = True, margin: float = 0.0) -> tuple[Composer, list[PathValidity]]:
-    """The composer of one mode, and the validity adapters whose scene must be set per episode."""
+                  term: bool = True, margin: float = 0.0, rules: bool = False) -> tuple[Composer, list[Any]]:
+    """The composer of one mode, and the validity adapters whose scene must be set per episode; ``rules``:
+    the type's rule envelope (where it has one) guards every route as a hard constraint."""
     lib = make_library()
     for s in lib:
         s.dynamics = models["outcome"][s.name]
@@ -139,6 +157,12 @@ def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = N
         adapters.append(pv)
         lib = [SpecificationGuard(s, pv, enc, cfg.guard_threshold, cfg.n_phases, cfg.guard_samples, cfg.seed)
                if s.name in ROUTES else s for s in lib]
+    envelope = models["rules"].get(user_type)
+    if rules and envelope is not None and not isinstance(envelope, dict):
+        rv = RuleValidity(envelope, cfg.rule_f_max, cfg.rule_point)
+        adapters.append(rv)
+        lib = [SpecificationGuard(s, rv, enc, 1.0, cfg.n_phases, cfg.guard_samples, cfg.seed)
+               if s.name in ROUTES else s for s in lib]
     if user_type is not None and term:
         pv = PathValidity(models["spec"][user_type], blank, user_type,
                           table_xy=lambda x: apex_path(x).reshape(len(x), -1, 2), margin=margin)
@@ -150,14 +174,14 @@ def make_composer(models: dict[str, Any], cfg: Config, user_type: str | None = N
     return Composer(lib, ViewEnsembleScorer(members, weights), enc, cc), adapters
 
 
-def run_episodes(composer: Composer, adapters: list[PathValidity], seeds: list[int]) -> list[dict[str, Any]]:
+def run_episodes(composer: Composer, adapters: list[Any], seeds: list[int]) -> list[dict[str, Any]]:
     """One composed episode per seed: success, the carried path and the chosen route."""
     out = []
     for s in seeds:
         env = TabletopEnv()
         env.reset(seed=s)
-        for a in adapters:
-            a.set_scene(env.image())
+        for a in adapters:  # the specification model sees the camera image, the rules the detected items
+            a.set_scene(env.scene if isinstance(a, RuleValidity) else env.image())
         tr = composer.run(env, seed=s)
         route = next((d.chosen for d in tr.decisions if d.chosen in ROUTES), None)
         out.append({"success": bool(tr.success), "path": env.carried_path(), "scene": env.scene, "route": route,
@@ -187,9 +211,12 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     results: dict[str, Any] = {}
     for t in USER_TYPES:
         results[t] = {"without_spec": summarise(base, t)}
-        for mode, g, w, m in (("with_spec", True, True, 0.0), ("guard_only", True, False, 0.0),
-                              ("term_only", False, True, 0.0), ("with_spec_margin", True, True, cfg.spec_margin)):
-            results[t][mode] = summarise(run_episodes(*make_composer(models, cfg, t, g, w, m), ev), t)
+        for mode, g, w, m, r in (("with_spec", True, True, 0.0, False), ("guard_only", True, False, 0.0, False),
+                                 ("term_only", False, True, 0.0, False),
+                                 ("with_spec_margin", True, True, cfg.spec_margin, False),
+                                 ("with_rules", True, True, 0.0, True)):
+            results[t][mode] = summarise(run_episodes(*make_composer(models, cfg, t, g, w, m, r), ev), t)
+        results[t]["with_rules"]["hard_constraint"] = not isinstance(models["rules"][t], dict)
     durations["evaluate"] = time.perf_counter() - t0 - durations["learn"]
     targets = {t: {"violations_le_0.05": results[t]["with_spec"]["violation_rate"] <= 0.05,
                    "success_within_0.05": results[t]["with_spec"]["success_rate"]
@@ -200,6 +227,11 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
            "with_spec_means": f"SpecificationGuard on every route (threshold {cfg.guard_threshold}) + "
                               f"SpecificationTerm (weight {cfg.term_weight}) beside the GSE",
            "with_spec_margin_means": f"with_spec, paths also judged bowed by ±{cfg.spec_margin} (least validity)",
+           "with_rules_means": f"with_spec + the type's CP-SAT envelope of Eq. 14 (per-item-type thresholds, "
+                               f"F_max {cfg.rule_f_max}, thresholds at the envelope's {cfg.rule_point}) as a hard "
+                               "guard: every predicted path of a route must satisfy it",
+           "rule_envelopes": {t: e if isinstance(e, dict) else {"bounds": e.bounds, "solve_s": sum(e.solve_times_s)}
+                              for t, e in models["rules"].items()},
            "seeds": {**seed_split(cfg).to_json(), "design_by_use": design_seeds(cfg)},
            "training": {"activations_per_skill": models["activations"],
                         "specification_models": {t: m.history[-1] for t, m in models["spec"].items()}}}
@@ -220,11 +252,12 @@ def _plot(r: dict[str, Any], path: Path) -> None:
     x = np.arange(len(USER_TYPES))
     for ax, key, title in ((axes[0], "success_rate", "task success"), (axes[1], "violation_rate",
                                                                        "specification violations")):
-        for j, (mode, col) in enumerate((("without_spec", "tab:gray"), ("with_spec", "tab:blue"))):
+        for j, (mode, col) in enumerate((("without_spec", "tab:gray"), ("with_spec", "tab:blue"),
+                                         ("with_rules", "tab:green"))):
             v = [r[t][mode][key] for t in USER_TYPES]
             ci = np.array([r[t][mode][key.split("_")[0] + "_wilson_95"] for t in USER_TYPES])
             err = np.abs(ci.T - np.array(v))
-            ax.bar(x + (j - 0.5) * 0.38, v, 0.38, yerr=err, color=col, label=mode.replace("_", " "))
+            ax.bar(x + (j - 1) * 0.27, v, 0.27, yerr=err, color=col, label=mode.replace("_", " "))
         ax.set_xticks(x, USER_TYPES)
         ax.set_ylim(0, 1.05)
         ax.set_title(f"{title} ({r['careful']['with_spec']['n']} held-out scenes, 95% Wilson)")

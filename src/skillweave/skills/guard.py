@@ -1,5 +1,5 @@
 """A specification (ch. 4) as an initiation constraint: a skill may start only where the path its dynamics
-predicts is valid for the user type."""
+predicts is valid for the user type (by the learned specification model, or by a CP-SAT rule envelope)."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 from skillweave.core.interfaces import StateEncoder
 from skillweave.core.skill import Skill, SkillResult, SkillStatus
 from skillweave.core.validation import InvalidInputError
+from skillweave.specify.rules import RuleValidity
 from skillweave.specify.validity import PathValidity
 
 
@@ -22,15 +23,17 @@ class SpecificationGuard(Skill):
 
     Args:
         skill: the wrapped skill (needs a ``dynamics`` model).
-        validity: the adapter from planning-state paths to the specification model.
+        validity: the adapter from planning-state paths to the specification model, or a CP-SAT rule
+            envelope as a hard constraint (:class:`~skillweave.specify.rules.RuleValidity`: 1 or 0 per path;
+            with ``threshold=1`` every predicted path must satisfy the rule).
         encoder: shared state → planning state (the composer's encoder).
         threshold: least mean validity over the samples.
         horizon / n_samples: the predicted paths' length and number.
         seed: seeds the path sampling, so the same state gives the same verdict.
     """
 
-    def __init__(self, skill: Skill, validity: PathValidity, encoder: StateEncoder, threshold: float = 0.5,
-                 horizon: int = 10, n_samples: int = 8, seed: int = 0) -> None:
+    def __init__(self, skill: Skill, validity: PathValidity | RuleValidity, encoder: StateEncoder,
+                 threshold: float = 0.5, horizon: int = 10, n_samples: int = 8, seed: int = 0) -> None:
         if skill.dynamics is None:
             raise InvalidInputError(f"SpecificationGuard({skill.name!r}) needs the skill's dynamics to predict paths")
         super().__init__(skill.name, skill.observation_space, skill.action_space, skill.dynamics)

@@ -14,6 +14,10 @@ constraint, exactly equivalent to channelling every point but far smaller. Valid
 and Σ_k P_jk ≤ F_max − 1. Invalid j: T_min ≥ min d_j (collision) or Σ_k P_jk ≥ F_max. Each example
 carries an assumption literal, so an infeasible set of examples is reported as the examples that
 conflict (a CP-SAT infeasibility core).
+
+On the tabletop scenes (:func:`fit_scene_rules`, :class:`RuleValidity`) the objects vary per scene, so the
+thresholds belong to item *types* (plate, bowl, glass, cutlery) and are shared by every scene; distances are to
+the item's extent in thousandths of a table width. :class:`RuleValidity` makes an envelope a hard constraint.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ import numpy as np
 from ortools.sat.python import cp_model
 
 from skillweave.core.validation import InvalidInputError, check_finite
+from skillweave.specify.demonstrators import densify
+from skillweave.specify.scenes import ITEM_TYPES, Scene, symbol_distance
 
 
 class InfeasibleRulesError(InvalidInputError):
@@ -244,3 +250,80 @@ def plan_path(cost: np.ndarray, start: tuple[int, int], goal: tuple[int, int], w
         path.append(pred[path[-1]])
     path = np.array(path[::-1])
     return np.stack([path % w, path // w], axis=-1).astype(float)
+
+
+# -- Eq. 14 on the tabletop scenes: one threshold per item *type*, shared across scenes ---------------------
+RULE_UNITS = 1000  # rule distances in thousandths of a table width: integers, as CP-SAT needs
+
+
+def type_distances(path_xy: np.ndarray, scene: Scene, r_max: int = RuleConfig.r_max, nearest: bool = False
+                   ) -> np.ndarray:
+    """Integer distances (:data:`RULE_UNITS`) of a densified table path to every item's extent, one column
+    per item type of :data:`~skillweave.specify.scenes.ITEM_TYPES`, plus one; shape (T · m, K), where the m items of a
+    type are stacked as row blocks and a type with fewer items (or none) is padded with ``r_max + 1`` (never
+    inside a region, never a collision), so :class:`RuleFitter` ties each type's threshold across scenes.
+    ``nearest``: only the nearest point per type, shape (1, K) — the same verdict for F_max = 1, where a single
+    point inside a region already invalidates (every distance is ≥ 1), and a far smaller CP-SAT model."""
+    pts = densify(check_finite(path_xy, "path"))
+    by_type = [[s for s in scene.symbols if s.type == t] for t in ITEM_TYPES]
+    m = max(1, max(len(b) for b in by_type))
+    out = np.full((len(pts) * m, len(ITEM_TYPES)), r_max + 1, int)
+    for k, syms in enumerate(by_type):
+        if syms:
+            # + 1: a point on an item is at 1, so T_min = 0 allows touching items (a rule may ignore a type)
+            d = np.rint(symbol_distance(pts, syms) * RULE_UNITS).astype(int) + 1  # (T, n_k)
+            out[: len(pts) * len(syms), k] = np.minimum(d.T.reshape(-1), r_max + 1)
+    return out.min(0, keepdims=True) if nearest else out
+
+
+def fit_scene_rules(trajectories: Sequence[np.ndarray], scenes: Sequence[Scene], valid: Sequence[bool],
+                    f_max: int = 1, cfg: RuleConfig | None = None) -> Envelope:
+    """The CP-SAT envelope of Eq. 14 with per-item-type thresholds from labelled tabletop demonstrations
+    (one scene per trajectory). Raises :class:`InfeasibleRulesError` when no thresholds explain the labels
+    (e.g. a rule about path length, which Eq. 14 cannot express)."""
+    cfg = cfg or RuleConfig()
+    if not len(trajectories) == len(scenes) == len(valid):
+        raise InvalidInputError(f"fit_scene_rules needs one scene and label per trajectory, got "
+                                f"{len(trajectories)}, {len(scenes)}, {len(valid)}")
+    dists = [type_distances(t, s, cfg.r_max, nearest=f_max == 1) for t, s in zip(trajectories, scenes)]
+    return RuleFitter(dists, valid, f_max, cfg).envelope()
+
+
+class RuleValidity:
+    """A CP-SAT rule envelope as a hard constraint on planning-state paths (the ``proba_paths`` interface of
+    :class:`~skillweave.specify.validity.PathValidity`, returning 1.0 for admissible and 0.0 otherwise).
+
+    ``point="upper"`` judges with every threshold at its envelope maximum: the strictest rule consistent with
+    the labels. Eq. 14's verdict is monotone in every threshold, so a path admissible there is valid under
+    every feasible parameterisation. ``"mid"``: the middle of each threshold's interval.
+
+    Args:
+        envelope: from :func:`fit_scene_rules`.
+        f_max: F_max of the fit.
+        dims: the planning-state columns holding the table position.
+    """
+
+    def __init__(self, envelope: Envelope, f_max: int = 1, point: str = "upper", dims: tuple[int, int] = (0, 1)
+                 ) -> None:
+        if point not in ("upper", "mid"):
+            raise InvalidInputError(f"RuleValidity: point must be 'upper' or 'mid', got {point!r}")
+        b = envelope.bounds
+        pick = (lambda n: b[n][1]) if point == "upper" else (lambda n: 0.5 * (b[n][0] + b[n][1]))
+        self.t_min = float(pick("T_min"))
+        self.radii = np.array([max(float(pick(f"R_{k + 1}")), self.t_min) for k in range(len(ITEM_TYPES))])
+        self.f_max, self.dims, self.scene = f_max, list(dims), None
+
+    def set_scene(self, scene: Scene) -> None:
+        """The detected items the next judgements read."""
+        self.scene = scene
+
+    def proba_paths(self, paths: np.ndarray) -> np.ndarray:
+        """Planning-state paths (N, T, d) → (N,) 1.0 where start → path → goal satisfies the rule, else 0.0."""
+        if self.scene is None:
+            raise InvalidInputError("RuleValidity: call set_scene(scene) before judging paths")
+        out = []
+        for p in np.asarray(paths, float):
+            xy = np.concatenate([self.scene.start[None], p[:, self.dims], self.scene.goal[None]])
+            d = type_distances(xy, self.scene, nearest=self.f_max == 1)
+            out.append(float(is_valid(d, self.t_min, self.radii, self.f_max)))
+        return np.array(out)
