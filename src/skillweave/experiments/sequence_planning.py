@@ -168,6 +168,7 @@ def progress_arms(models: dict[str, Any], kd: dict[str, Any], cfg: Config, plann
 def _search(per_depth: dict[str, Any], timing: dict[str, Any], depth: int) -> dict[str, Any]:
     return {**per_depth[str(depth)], "depth": depth,
             "decision_ms": {d: r["median_ms"] for d, r in timing.items()},
+            "decision_cpu_ms": {d: r["cpu_ms_median"] for d, r in timing.items()},
             "decision_ms_in_episodes": {d: r["decision_ms_median"] for d, r in per_depth.items()},
             "nodes": {d: r["nodes_mean"] for d, r in per_depth.items()},
             "success_rate_per_depth": {d: r["success_rate"] for d, r in per_depth.items()}}
@@ -205,8 +206,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         "mcts": _search(per_depth["mcts"], timing["mcts"], cfg.planner_depth),
         "per_depth": per_depth,
         "timing": {**timing, "states": [list(t) for t in detour_learn.TIMING_STATES], "repeats": cfg.timing_repeats,
-                   "threads": 1, "note": "wall clock of Composer.decide on a shared machine; min_ms is the least "
-                                         "disturbed by other load"},
+                   "threads": 1, "note": "wall clock of Composer.decide on a shared machine (min_ms is the least "
+                                         "disturbed by other load) and its CPU time (cpu_ms_median)"},
         "exhaustive_depth2": exhaustive2,
         "wasted_activations": {
             **{k: {arm: {task: v[task][arm]["wasted_activations_mean"] for task in v} for arm in ARMS}

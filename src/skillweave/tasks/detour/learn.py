@@ -4,6 +4,7 @@ smooth ``MLPOutcomeModel``) and initiation sets from ``collect_activations`` rol
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -66,16 +67,19 @@ TIMING_STATES = ((1.0, 3.0), (1.0, 7.0), (5.0, 7.0), (9.0, 7.0), (4.1, 3.0))  # 
 
 
 def time_decisions(composer: Composer, repeats: int, seed: int = 0) -> dict[str, float]:
-    """Wall clock of ``composer.decide`` at :data:`TIMING_STATES`, ``repeats`` each after a warm-up: median,
-    minimum (the least disturbed by other load on a shared machine), p95 [ms] and mean search nodes."""
+    """``composer.decide`` at :data:`TIMING_STATES`, ``repeats`` each after a warm-up: wall clock median,
+    minimum (the least disturbed by other load on a shared machine) and p95 [ms], the process's CPU time per
+    decision (one thread: what the decision costs whatever else runs on the machine) and mean search nodes."""
     rng = np.random.default_rng(seed)
-    ms, nodes = [], []
+    ms, cpu, nodes = [], [], []
     for st in TIMING_STATES:
         obs = np.array(st)
         composer.decide(obs, rng)
         for _ in range(repeats):
+            c0 = time.process_time()
             d = composer.decide(obs, rng)
+            cpu.append(1000.0 * (time.process_time() - c0))
             ms.append(1000.0 * d.seconds)
             nodes.append(d.plan.nodes if d.plan is not None else 0)
     return {"median_ms": float(np.median(ms)), "min_ms": float(np.min(ms)), "p95_ms": float(np.percentile(ms, 95)),
-            "nodes_mean": float(np.mean(nodes))}
+            "cpu_ms_median": float(np.median(cpu)), "nodes_mean": float(np.mean(nodes))}
