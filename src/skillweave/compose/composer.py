@@ -73,9 +73,11 @@ class ComposerConfig:
         stall_penalty: progress-aware selection (``None``: off). An activation that did not raise the episode's
             best goal score so far by more than ``stall_tolerance`` marks its end state as a *plateau*; at every
             later decision a skill's score drops by this much per plateau state within ``stall_radius`` of its
-            predicted end (mean over the samples), until the episode sets a new best (then the memory clears).
-            A skill that just made no progress is predicted to end there again, so it is not re-selected
-            indefinitely, and neither is any other way back onto the plateau; nothing is excluded outright.
+            predicted end (mean over the samples) and per such activation of the *same* skill that started
+            within ``stall_radius`` of the current state, until the episode sets a new best (then the memory
+            clears). So a skill that just made no progress from here is not re-selected indefinitely (even where
+            its outcome model mispredicts the end), and neither is any other way back onto the plateau;
+            nothing is excluded outright.
         stall_radius: Euclidean radius in planning-state units within which a predicted end counts as a
             plateau state.
         inference_threads: torch/BLAS threads while deciding (``None``: leave them). One thread keeps a
@@ -503,6 +505,7 @@ class Cooldowns:
         self.left: dict[str, int] = {}
         self.n_faults: dict[str, int] = defaultdict(int)
         self.plateau: list[np.ndarray] = []  # ends of activations without a new best G since the last one
+        self.stalled_from: list[tuple[str, np.ndarray]] = []  # (skill, start) of those activations
         self.best = -np.inf  # the episode's best G so far (with stall_penalty)
 
     def excluded(self) -> set[str]:
@@ -542,8 +545,10 @@ class Cooldowns:
             best = max(self.best, float(g[0]))
             if g[1] - best > cfg.stall_tolerance:
                 self.plateau.clear()
+                self.stalled_from.clear()
             else:
                 self.plateau.append(np.asarray(after, np.float64))
+                self.stalled_from.append((name, np.asarray(before, np.float64)))
             self.best = max(best, float(g[1]))
         return float(g[1])
 
@@ -555,12 +560,17 @@ class Cooldowns:
         cfg = self.config
         assert cfg.stall_penalty is not None
         marks = np.stack(self.plateau)  # (M, d)
+        here = decision.state
         for n, pred in decision.predicted.items():
             if decision.scores.get(n) is None:
                 continue
             ends = pred[:, -1, :]  # (S, d)
             near = np.linalg.norm(ends[:, None, :] - marks[None], axis=-1) <= cfg.stall_radius  # (S, M)
-            decision.scores[n] = decision.scores[n] - cfg.stall_penalty * float(near.sum(1).mean())  # type: ignore[operator]
+            # the same skill already stalled from here: exact, whatever the outcome model predicts
+            again = sum(m == n and here is not None and np.linalg.norm(here - s) <= cfg.stall_radius
+                        for m, s in self.stalled_from)
+            hits = float(near.sum(1).mean()) + again
+            decision.scores[n] = decision.scores[n] - cfg.stall_penalty * hits  # type: ignore[operator]
         decision.chosen = composer._argmax(decision.scores)
 
 

@@ -76,7 +76,7 @@ def design_seeds(cfg: Config) -> dict[str, list[int]]:
             "collection": list(range(cfg.seed + 100, cfg.seed + 100 + cfg.n_collect)),
             "design_checks": list(range(5000, 5030)),  # stall_penalty / stall_radius chosen on these
             "keydoor_demonstrations": list(range(5)), "keydoor_collection": list(range(2000, 2200)),
-            "keydoor_design_checks": list(range(5000, 5050))}
+            "keydoor_design_checks": [*range(5000, 5050), *range(110_000, 110_100)]}  # 110000+: see docs
 
 
 def evaluation_seeds(cfg: Config) -> list[int]:
@@ -84,12 +84,12 @@ def evaluation_seeds(cfg: Config) -> list[int]:
 
 
 def keydoor_evaluation_seeds(cfg: Config) -> list[int]:
-    return list(range(110_000, 110_000 + cfg.keydoor_eval_seeds))
+    return list(range(120_000, 120_000 + cfg.keydoor_eval_seeds))
 
 
 def seed_split(cfg: Config) -> SeedSplit:
     return SeedSplit(cfg.design_seeds, tuple(evaluation_seeds(cfg) + keydoor_evaluation_seeds(cfg)),
-                     note="detour start seeds 10000+, KeyDoor layout seeds 110000+ (design seeds per task)")
+                     note="detour start seeds 10000+, KeyDoor layout seeds 120000+ (design seeds per task)")
 
 
 def learn_models(cfg: Config) -> dict[str, Any]:
