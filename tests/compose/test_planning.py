@@ -182,3 +182,28 @@ def test_complete_search_equals_the_exhaustive_lookahead(start):
     if start == 0.0:  # up3, up2, up3: 0 → 3 → 5 → 8, G = 0.8 (up2 twice in a row is not allowed here)
         assert ref.chosen == "up3" and ref.scores["up3"] == pytest.approx(0.8)
         assert beam.decide(obs, np.random.default_rng(0)).plan.plan == ["up3", "up2", "up3"]
+
+
+class _FirstCoordinate:
+    """G(s) = s[0]: progress is moving right."""
+
+    def score(self, states):
+        return np.asarray(states, float)[:, 0]
+
+
+def test_stall_penalty_memory_discounts_returns_to_a_plateau_and_clears_on_a_new_best():
+    from skillweave.compose.composer import Cooldowns, Decision
+
+    cfg = ComposerConfig(stall_penalty=0.5, stall_radius=0.1, stall_tolerance=1e-3)
+    comp = type("C", (), {"scorer": _FirstCoordinate(), "_argmax": Composer._argmax, "config": cfg})()
+    cd = Cooldowns(cfg)
+    here, best, back = np.array([0.5, 0.0]), np.array([0.9, 0.0]), np.array([0.5, 0.0])
+    assert cd.check_progress(comp, "right", here, best) == 0.9 and not cd.plateau  # a new best
+    cd.check_progress(comp, "left", best, back)  # no new best: "back" is a plateau state
+    ends = {"right": np.full((4, 1, 2), [0.9, 0.0]), "left": np.full((4, 1, 2), [0.5, 0.0]),
+            "up": np.full((4, 1, 2), [0.52, 0.3])}
+    dec = Decision("left", {"left": 0.8, "right": 0.7, "up": 0.6}, ends, {}, state=best)
+    cd.discount(comp, dec)  # left ends on the plateau and already stalled from here: two penalties
+    assert dec.scores == {"left": pytest.approx(-0.2), "right": 0.7, "up": 0.6} and dec.chosen == "right"
+    cd.check_progress(comp, "up", best, np.array([1.2, 0.0]))
+    assert not cd.plateau and not cd.stalled_from  # a new best clears the memory
