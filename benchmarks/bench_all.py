@@ -160,7 +160,10 @@ def worker_gse(args: argparse.Namespace) -> dict[str, Any]:
 def worker_gear(args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
-    from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
+    try:
+        from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
+    except ModuleNotFoundError:  # the baseline commit, before the tasks layer
+        from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
 
     env = GearAssemblyEnv(GearAssemblyConfig(image_size=64, max_steps=10**6))
     obs, _ = env.reset(seed=0)

@@ -116,7 +116,7 @@ def test_register_envs_entry_point_function():
 
     register_envs()
     register_envs()  # idempotent
-    assert gym.spec("skillweave/GearAssembly-v0").entry_point == "skillweave.envs.gear_assembly:GearAssemblyEnv"
+    assert gym.spec("skillweave/GearAssembly-v0").entry_point == "skillweave.tasks.gear.env:GearAssemblyEnv"
 
 
 @pytest.mark.skipif(

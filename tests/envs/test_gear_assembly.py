@@ -6,8 +6,8 @@ from gymnasium.utils.env_checker import check_env
 import skillweave.envs  # noqa: F401  (registers the ids)
 from skillweave.core.episode import STATE
 from skillweave.core.validation import InvalidInputError
-from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
-from skillweave.skills.gear import GearKinematics, GearSkillConfig, plan_subtask, segments_to_actions
+from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig, plan_subtask, segments_to_actions
 
 
 @pytest.fixture(scope="module")

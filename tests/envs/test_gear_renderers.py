@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from skillweave.core.episode import image_key
-from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
 
 
 def test_render_between_steps_reuses_contexts_and_changes_nothing() -> None:

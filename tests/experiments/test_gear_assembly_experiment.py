@@ -6,9 +6,11 @@ from pathlib import Path
 import numpy as np
 
 from skillweave.compose import Composer, ComposerConfig
-from skillweave.envs.gear_assembly import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
 from skillweave.experiments.gear_assembly import make_config, model_paths
-from skillweave.skills.gear import GearKinematics, GearSkillConfig, MPSkill, holding, seated
+from skillweave.tasks.gear.env import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig
+from skillweave.tasks.gear.library import MPSkill
+from skillweave.tasks.gear.metrics import holding, seated
 
 
 class _Features:
@@ -118,14 +120,6 @@ def test_quick_is_the_same_models_and_code_path():
     assert p["cnn_insert_small"] != q["cnn_insert_small"] and p["dynamics"] != q["dynamics"]
     assert p["demos"] == q["demos"] and p["vae_head"] == q["vae_head"]  # upstream artifacts are reused
     assert make_config(True, 3).trials == 3
-    # the optional DAgger round retrains only the insert heads (and what depends on them); without it (the
-    # default), the behaviour-cloned insert is the insert
-    dagger = make_config(False, None)
-    dagger.dagger_rollouts = 20
-    d = model_paths(dagger, Path("m"))
-    assert p["cnn_insert_small"].name.split("-")[1] == d["cnn_insert_bc"].name.split("-")[1]
-    assert d["cnn_insert_small"] != p["cnn_insert_small"] and d["cnn_move_small"] == p["cnn_move_small"]
-    assert d["dynamics"] != p["dynamics"] and d["vae_head"] == p["vae_head"]
 
 
 def test_insert_action_settings_key_the_insert_models():

@@ -14,16 +14,16 @@ ROOT = Path(__file__).resolve().parents[2]
 
 SCRIPT = """
 import sys, numpy as np
-from skillweave.experiments.gear_assembly import Config, _demo_cell, _kin, _env
+from skillweave.tasks.gear.training import TrainingConfig, _demo_cell, world
 from skillweave.compose.composer import run_activation
-from skillweave.skills.gear import MPSkill
-cfg = Config(image_size=32, demo_hold_steps=2)
+from skillweave.tasks.gear.library import MPSkill
+cfg = TrainingConfig(image_size=32, demo_hold_steps=2)
 d = _demo_cell(1003, cfg)
-env = _env(cfg); kin, scfg = _kin()
+env, kin, scfg = world(cfg)
 obs, _ = env.reset(seed=7)
 sk = MPSkill("MP_pick", "pick", kin, scfg)
 obs, *_ = run_activation(sk, env, obs, np.random.default_rng(7), 300)
-np.savez(sys.argv[1], **{k.replace(".", "_"): v for k, v in d.items() if isinstance(v, np.ndarray)},
+np.savez(sys.argv[1], **{k.replace(".", "_"): v for k, v in d.features.items()},
          plan=sk.plan, state=obs["observation.state"], status=np.array(sk.result().status.value))
 """
 

@@ -2,20 +2,19 @@ import numpy as np
 import pytest
 
 from skillweave.compose.composer import run_activation
-from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
 from skillweave.skills.dmp import DMPConfig, DMPModel
-from skillweave.skills.gear import (
+from skillweave.tasks.gear.demonstrator import mp_reference
+from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig
+from skillweave.tasks.gear.library import (
     DMPGearSkill,
-    GearKinematics,
-    GearSkillConfig,
     MPSkill,
     cartesian_labels,
     cartesian_to_env,
     delta_to_env,
     initiation,
-    mp_reference,
-    subtask_success,
 )
+from skillweave.tasks.gear.metrics import subtask_success
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +81,8 @@ def test_cartesian_action_roundtrips_through_ik(world):
 def test_open_loop_insert_needs_a_centred_grasp_and_the_expert_corrects(world):
     """0.5 mm clearance and a 1 mm chamfer: MP's open-loop insert is blocked by a 6-7 mm grasp offset
     (seed 6), the expert's visually corrected insert seats the same grasp."""
-    from skillweave.skills.gear import expert_insert_action, seated
+    from skillweave.tasks.gear.demonstrator import expert_insert_action
+    from skillweave.tasks.gear.metrics import seated
 
     env, kin, cfg = world
     rng = np.random.default_rng(0)

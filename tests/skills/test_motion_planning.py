@@ -3,9 +3,10 @@ import itertools
 import numpy as np
 import pytest
 
-from skillweave.envs.gear_assembly import HOME_Q, TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
-from skillweave.skills.gear import R_DOWN, GearKinematics, GearSkillConfig, MPSkill
 from skillweave.skills.motion_planning import JointSpacePlanner, PlannerConfig, PlanningFailure, densify, string_pull
+from skillweave.tasks.gear.env import HOME_Q, TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import R_DOWN, GearKinematics, GearSkillConfig
+from skillweave.tasks.gear.library import MPSkill
 
 
 @pytest.fixture(scope="module")

@@ -41,9 +41,9 @@ class GearTeleopSession:
         # imported here: MuJoCo + robosuite's scene assets cost seconds, paid only when someone picks this task
         from PIL import Image
 
-        from skillweave.envs.gear_assembly import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
-        from skillweave.skills.gear import GearKinematics
         from skillweave.skills.motion_planning import PlanningFailure
+        from skillweave.tasks.gear.env import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
+        from skillweave.tasks.gear.kinematics import GearKinematics
 
         self._image = Image
         self._planning_failure = PlanningFailure

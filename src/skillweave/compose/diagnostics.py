@@ -184,3 +184,29 @@ def selection_report(
         rep.episodes += 1
         rep.successes += bool(trace.success)
     return rep
+
+
+def progress_per_activation(trace: Any, scorer: Any) -> np.ndarray:
+    """G(after) − G(before) of every executed activation of a :class:`~skillweave.compose.Trace`: (K,)."""
+    pairs = [(d.state, d.outcome.state_after) for d in trace.decisions if d.outcome is not None]
+    if not pairs:
+        return np.zeros(0)
+    g = np.asarray(scorer.score(np.array([p for pair in pairs for p in pair], np.float64)), np.float64)
+    return g[1::2] - g[0::2]
+
+
+def wasted_activations(trace: Any, scorer: Any, tolerance: float = 1e-3, repeats: bool = False) -> int:
+    """Activations of a trace that did not raise the goal score by more than ``tolerance`` (the final,
+    goal-reaching one always counts as progress). With ``repeats``, an activation that re-selects the skill
+    whose activation just before it ended without success (failure, violation or timeout) counts as wasted
+    too, whatever its score."""
+    rise = progress_per_activation(trace, scorer)
+    wasted = rise <= tolerance
+    if repeats:
+        done = [d for d in trace.decisions if d.outcome is not None]
+        for i in range(1, len(done)):
+            if done[i].chosen == done[i - 1].chosen and done[i - 1].outcome.status != SkillStatus.SUCCESS.value:
+                wasted[i] = True
+    if trace.success and len(rise):
+        wasted[-1] = False
+    return int(wasted.sum())

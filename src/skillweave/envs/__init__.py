@@ -7,7 +7,7 @@ import gymnasium as gym
 _ENVS = {
     "skillweave/RandomWalk-v0": "skillweave.envs.random_walk:RandomWalkEnv",
     "skillweave/StageTask-v0": "skillweave.envs.stage_task:StageTaskEnv",
-    "skillweave/GearAssembly-v0": "skillweave.envs.gear_assembly:GearAssemblyEnv",
+    "skillweave/GearAssembly-v0": "skillweave.tasks.gear.env:GearAssemblyEnv",
     "skillweave/Navigation2D-v0": "skillweave.envs.navigation2d:Navigation2DEnv",
 }
 

@@ -54,10 +54,14 @@ def main(out_dir: Path, backend: SweepBackend, console: Console | None = None) -
         for k, v in _flatten(lc).items():
             if isinstance(v, int | float) and not isinstance(v, bool):
                 table.add_row("learned composition", k, f"{v:.3g}")
-    gear = importlib.import_module("skillweave.experiments.gear_assembly")
-    if gear.ASSETS.is_dir():
+    from skillweave.tasks.gear.models import ASSETS
+
+    if ASSETS.is_dir():
+        from skillweave.tasks.gear.figures import composed_demo
+        from skillweave.tasks.gear.models import asset_paths
+
         console.rule("the robot: a composed gear assembly on a simulated Panda")
-        g = gear.composed_demo(gear.ASSETS, out_dir / "gear-assembly")
+        g = composed_demo(asset_paths(ASSETS), out_dir / "gear-assembly")
         table.add_row("gear assembly", "composed run (seed 6000)", f"{'success' if g['success'] else 'failed'}: "
                       f"{' → '.join(g['sequence'])}")
         table.add_row("gear assembly", "video", str(out_dir / "gear-assembly" / g["video"]))

@@ -1,25 +1,7 @@
-"""Per-episode measures of a composed detour run."""
+"""Per-episode measures of a composed detour run (the composer's own: :mod:`skillweave.compose.diagnostics`)."""
 
 from __future__ import annotations
 
-from typing import Any
+from skillweave.compose.diagnostics import progress_per_activation, wasted_activations
 
-import numpy as np
-
-
-def progress_per_activation(trace: Any, scorer: Any) -> np.ndarray:
-    """G(after) − G(before) of every executed activation of a :class:`~skillweave.compose.Trace`."""
-    pairs = [(d.state, d.outcome.state_after) for d in trace.decisions if d.outcome is not None]
-    if not pairs:
-        return np.zeros(0)
-    g = np.asarray(scorer.score(np.array([p for pair in pairs for p in pair], np.float64)), np.float64)
-    return g[1::2] - g[0::2]
-
-
-def wasted_activations(trace: Any, scorer: Any, tolerance: float = 1e-3) -> int:
-    """Activations that did not raise the goal score by more than ``tolerance`` (the final, goal-reaching one
-    always counts as progress)."""
-    rise = progress_per_activation(trace, scorer)
-    if trace.success and len(rise):
-        rise[-1] = np.inf
-    return int((rise <= tolerance).sum())
+__all__ = ["progress_per_activation", "wasted_activations"]

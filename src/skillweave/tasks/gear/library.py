@@ -1,0 +1,316 @@
+"""The gear-assembly skill library (thesis §3.4.2): MP, DMP and CNN variants of pick-up, move and insert.
+
+Every skill acts on the environment's joint-target action (7 joint targets + gripper). Initiation sets
+and terminations read the joint state (finger positions tell whether the hub is held) and the gear and
+peg pose estimates in the observation; the policies read only their own spaces (joints for MP/DMP, camera
+images + joints for the CNN skills).
+
+- MP: OMPL RRT-Connect in joint space for the free-space segments, straight joint-space segments for the
+  approach/descend, the gripper scheduled per segment (:mod:`skillweave.tasks.gear.kinematics`).
+- DMP: the same sub-tasks as DMPs (``movement_primitives``) imitating the MP joint trajectories.
+- CNN: behaviour-cloned image policies (``skills.neural``) trained on the scripted demonstrations; their
+  actions are Δ joint targets (``delta_to_env``) or Δ grip site (``cartesian_to_env``, via IK).
+
+:func:`make_library` builds all nine, each behind the safety shield; :func:`composer_config` holds the
+composer settings the gear reproduction uses (docs/gear-assembly.md says why each was chosen).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import os
+from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING, Any
+
+import gymnasium as gym
+import numpy as np
+
+from skillweave.compose import Composer, ComposerConfig
+from skillweave.compose.shield import SafetyShield, ShieldConfig
+from skillweave.core.episode import STATE
+from skillweave.core.interfaces import Dynamics
+from skillweave.core.skill import Skill, SkillStatus
+from skillweave.core.validation import InvalidInputError
+from skillweave.skills.dmp import DMPConfig, DMPModel
+from skillweave.skills.motion_planning import PlanningFailure
+from skillweave.skills.neural import NeuralPolicy, NeuralSkill
+from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import SUBTASKS, GearKinematics, GearSkillConfig, Segment, plan_subtask
+from skillweave.tasks.gear.metrics import finger_opening, gear_near_peg, holding, seated, subtask_success
+
+METHODS = ("MP", "DMP", "CNN")
+if TYPE_CHECKING:
+    from skillweave.tasks.gear.models import GearModels
+
+SKILL_NAMES = tuple(f"{m}_{t}" for t in SUBTASKS for m in METHODS)  # the library's (tie-break) order
+DELTA = "action.delta"  # Δ joint targets + gripper: the label the demonstrations record
+CART = "action.cartesian"  # Δ grip site (m) + gripper, derived from the Δ joint-target labels
+# The CNN skills' action bounds: Δ joint targets (rad per tick) and the gripper command
+CNN_ACTION_LOW = np.r_[np.full(7, -0.1), -1.0]
+CNN_ACTION_HIGH = -CNN_ACTION_LOW
+# The Cartesian insert's bounds: Δ grip site (m per tick; the scripted insert moves ≤ 4 mm + jitter) and gripper
+CART_ACTION_LOW = np.r_[np.full(3, -0.01), -1.0]
+CART_ACTION_HIGH = -CART_ACTION_LOW
+CNN_STEP_CAPS = {"pick": 150, "move": 90, "insert": 50}  # insert: Table 2's caption
+# The Panda's joint velocity limits (rad/s) the shield enforces
+JOINT_SPEED = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
+
+
+@functools.cache
+def shared_env(image_size: int) -> GearAssemblyEnv:
+    """One environment per process and image size (renderers are expensive to create)."""
+    return GearAssemblyEnv(GearAssemblyConfig(image_size=image_size, max_steps=1000))
+
+
+@functools.cache
+def shared_kinematics() -> tuple[GearKinematics, GearSkillConfig]:
+    """One private kinematics/collision scene per process, with the default skill geometry."""
+    return GearKinematics(GearSkillConfig().planner), GearSkillConfig()
+
+
+def clear_shared() -> None:
+    """Drop the process's environment, kinematics and loaded model sets (the next use builds fresh ones)."""
+    from skillweave.tasks.gear.models import clear_loaded
+
+    shared_env.cache_clear()
+    shared_kinematics.cache_clear()
+    clear_loaded()
+
+
+def set_threads(n: int) -> None:
+    """Fix torch's (and, for processes that have not started BLAS yet, OpenMP's) threads to ``n``: a
+    float reduction's result can depend on how many threads share it."""
+    os.environ.setdefault("OMP_NUM_THREADS", str(n))
+    import torch
+
+    torch.set_num_threads(n)
+
+
+# -- initiation sets and terminations --------------------------------------------------------------------
+def initiation(task: str, cfg: GearSkillConfig) -> Callable[[dict[str, np.ndarray]], bool]:
+    """I_ω of a sub-task: pick when the hub is not held; move when held away from the peg; insert when
+    held near the peg."""
+    if task == "pick":
+        return lambda obs: not holding(obs, cfg) and not seated(obs)
+    if task == "move":
+        return lambda obs: holding(obs, cfg) and not gear_near_peg(obs) and not seated(obs)
+    if task == "insert":
+        return lambda obs: holding(obs, cfg) and gear_near_peg(obs) and not seated(obs)
+    raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
+
+
+def _state_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, (16,), np.float32)
+
+
+def _env_action_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-np.inf, np.inf, (8,), np.float64)
+
+
+class SegmentSkill(Skill):
+    """A skill that plays joint-space segments computed when it is selected (MP and DMP variants).
+
+    S_ω is the joint state (16,); A_ω the joint targets + gripper (8,). A planning failure at selection
+    ends the activation with FAILURE (the skill then holds still for the one tick the composer runs).
+    Losing the gear while carrying it (move/insert) ends it with FAILURE too.
+    """
+
+    def __init__(self, name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig,
+                 dynamics: Dynamics | None = None) -> None:
+        if task not in SUBTASKS:
+            raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
+        super().__init__(name, _state_space(), _env_action_space(), dynamics)
+        self.task, self.kin, self.cfg = task, kin, cfg
+        self._can_start = initiation(task, cfg)
+        self.plan: np.ndarray = np.zeros((0, 8))
+        self._i = 0
+
+    def make_segments(self, obs: dict[str, np.ndarray]) -> list[Segment]:
+        return plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=True)
+
+    def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
+        super().on_selected(shared_state, rng)
+        self._i = 0
+        self._z: list[float] = []
+        q = np.asarray(shared_state[STATE][:7], dtype=np.float64)
+        try:
+            segs = self.make_segments(shared_state)
+        except PlanningFailure as e:
+            self.plan = np.concatenate([q, [self._grip_now(shared_state)]])[None]
+            self.finish(SkillStatus.FAILURE, f"planning failed: {e}")
+            return
+        self.plan = np.concatenate([np.column_stack([w, np.full(len(w), g)]) for w, g in segs])
+
+    @staticmethod
+    def _grip_now(obs: dict[str, np.ndarray]) -> float:
+        return 1.0 if finger_opening(obs) < 0.035 else -1.0
+
+    def observe(self, shared_state: Any) -> np.ndarray:
+        return np.asarray(shared_state[STATE], dtype=np.float32)
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        a = self.plan[min(self._i, len(self.plan) - 1)].copy()
+        self._i += 1
+        return a
+
+    def can_start(self, shared_state: Any) -> bool:
+        return bool(self._can_start(shared_state))
+
+    def step(self, shared_state: Any) -> Any:
+        q = np.asarray(shared_state[STATE][:7], np.float64)
+        # A lost gear ends move/insert as a failure before the next command (the composer re-selects).
+        if self.task in ("move", "insert") and not holding(shared_state, self.cfg) and not seated(shared_state):
+            self.finish(SkillStatus.FAILURE, "the gear was dropped")
+            return np.concatenate([q, [-1.0]])
+        # The insert is a guarded move: when the hand lags its command by more than guard_distance
+        # (the gear is blocked), it stops and holds instead of forcing the wrist.
+        if self.task == "insert" and 0 < self._i <= len(self.plan):
+            here = self.kin.grip_pos(q)
+            self._z.append(here[2])
+            lag = np.linalg.norm(self.kin.grip_pos(self.plan[self._i - 1, :7]) - here)
+            stalled = len(self._z) > 3 and self._z[-4] - self._z[-1] < 0.001
+            if lag > self.cfg.guard_distance and stalled:
+                self.finish(SkillStatus.FAILURE, f"guarded move stopped: blocked {lag * 1000:.1f} mm short")
+                return np.concatenate([q, [1.0]])
+        return super().step(shared_state)
+
+    def termination(self, shared_state: Any) -> float:
+        return 1.0 if self._i >= len(self.plan) else 0.0
+
+
+class MPSkill(SegmentSkill):
+    """Motion-planning variant (OMPL RRT-Connect for free space)."""
+
+
+class DMPGearSkill(SegmentSkill):
+    """DMP variant: the sub-task's main joint-space motion from a DMP imitating MP trajectories.
+
+    The DMP generalises the MP motion of the sub-task's first segment (approach / transfer / descend) to
+    the new start (current joints) and goal (the same IK configuration the MP skill would plan to); the
+    short contact segments that follow (descend, close, lift) are the same straight segments as MP's.
+    """
+
+    def __init__(self, name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig, model: DMPModel,
+                 dynamics: Dynamics | None = None) -> None:
+        super().__init__(name, task, kin, cfg, dynamics)
+        self.model = model
+
+    def make_segments(self, obs: dict[str, np.ndarray]) -> list[Segment]:
+        segs = plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=False)
+        q = np.asarray(obs[STATE][:7], dtype=np.float64)
+        first, grip = segs[0]
+        traj = self.model.rollout(q, first[-1])[1:]
+        return [(traj, grip), *segs[1:]]
+
+
+def cnn_termination(task: str, cfg: GearSkillConfig) -> Callable[[Any], float]:
+    """β_ω of the CNN skills: the sub-task goal reached (insert: seated)."""
+    return lambda obs: 1.0 if subtask_success(task, obs, cfg) else 0.0
+
+
+def delta_to_env(action: np.ndarray, obs: dict[str, np.ndarray]) -> np.ndarray:
+    """CNN action (Δ joint targets (7), gripper (1)) → environment action (absolute targets + gripper)."""
+    q = np.asarray(obs[STATE][:7], dtype=np.float64)
+    return np.concatenate([q + action[:7], [np.clip(action[7], -1, 1)]])
+
+
+def cartesian_labels(kin: GearKinematics, states: np.ndarray, deltas: np.ndarray) -> np.ndarray:
+    """Grip-site displacement (m) of Δ joint-target labels, + gripper: (T, 16), (T, 8) → (T, 4).
+
+    The scripted insert moves the grip site by a Cartesian step and takes the joints from IK; this
+    recovers that step, so a policy can imitate it directly rather than its joint-space image.
+    """
+    states, deltas = np.asarray(states, np.float64), np.asarray(deltas, np.float64)
+    out = np.empty((len(states), 4))
+    for i, (s, d) in enumerate(zip(states, deltas, strict=True)):
+        q = s[:7]
+        out[i, :3] = kin.grip_pos(q + d[:7]) - kin.grip_pos(q)
+        out[i, 3] = d[7]
+    return out
+
+
+def cartesian_to_env(kin: GearKinematics) -> Callable[[np.ndarray, dict[str, np.ndarray]], np.ndarray]:
+    """Map a Cartesian CNN action (Δ grip site (3) m, gripper (1)) → environment action via IK.
+
+    The gripper keeps pointing down (R_DOWN), as in the scripted insert; where IK fails the arm holds.
+    """
+
+    def to_env(action: np.ndarray, obs: dict[str, np.ndarray]) -> np.ndarray:
+        q = np.asarray(obs[STATE][:7], dtype=np.float64)
+        try:
+            q_next = kin.ik(kin.grip_pos(q) + np.asarray(action[:3], np.float64), q)
+        except PlanningFailure:
+            q_next = q
+        return np.concatenate([q_next, [np.clip(action[3], -1, 1)]])
+
+    return to_env
+
+
+
+def cnn_action(policy: NeuralPolicy, kin: GearKinematics) -> tuple[Callable[..., np.ndarray], np.ndarray, np.ndarray]:
+    """(to_env, low, high) of a CNN policy, by the action it was trained on (Δ joints or Δ grip site)."""
+    if policy.config.action_key == CART:
+        return cartesian_to_env(kin), CART_ACTION_LOW, CART_ACTION_HIGH
+    return delta_to_env, CNN_ACTION_LOW, CNN_ACTION_HIGH
+
+
+def fit_dmps(references: list[dict[str, np.ndarray]], n_weights: int = 15, dt: float = 0.05) -> dict[str, DMPModel]:
+    """One DMP per sub-task imitating the MP trajectories ``references[i][task]`` (K, 7); its execution
+    time is the median reference length (``dt`` per control tick)."""
+    out = {}
+    for t in SUBTASKS:
+        trajs = [r[t] for r in references if t in r]
+        if not trajs:
+            raise InvalidInputError(f"no MP reference trajectory of sub-task {t!r} to fit its DMP on")
+        T = int(np.median([len(x) for x in trajs]))
+        dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * dt, dt=dt, n_weights_per_dim=n_weights))
+        dmp.fit(trajs)
+        out[t] = dmp
+    return out
+
+
+def make_library(models: GearModels, env: GearAssemblyEnv, insert_head: str = "small",
+                 with_dynamics: bool = True) -> dict[str, Skill]:
+    """All nine skills (MP/DMP/CNN × pick/move/insert) in :data:`SKILL_NAMES` order, each behind the safety
+    shield (joint limits with a margin, the Panda's joint speeds), keyed by name.
+
+    Args:
+        models: the trained models (:func:`skillweave.tasks.gear.models.load_models`).
+        env: the environment the skills act in (its joint limits and control rate set the shield).
+        insert_head: which trained CNN insert head the ``CNN_insert`` skill runs (Table 1).
+        with_dynamics: give each skill its learned outcome model (off while those models are collected).
+    """
+    kin, scfg = shared_kinematics()
+    dyn: Mapping[str, Dynamics] = models.dynamics if with_dynamics else {}
+    shield = ShieldConfig(tuple(env.joint_low), tuple(env.joint_high), JOINT_SPEED, dt=1.0 / env.config.control_hz)
+    lib: dict[str, Skill] = {}
+    for t in SUBTASKS:
+        lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
+        lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, models.dmp[t], dynamics=dyn.get(f"DMP_{t}"))
+        pol = models.cnn_heads.get(insert_head, models.cnn[t]) if t == "insert" else models.cnn[t]
+        to_env, low, high = cnn_action(pol, kin)
+        lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=low, action_high=high, to_env=to_env,
+                                      can_start=initiation(t, scfg), termination=cnn_termination(t, scfg),
+                                      max_steps=CNN_STEP_CAPS[t], dynamics=dyn.get(f"CNN_{t}"))
+    return {n: SafetyShield(s, shield, _joints) for n, s in lib.items()}
+
+
+def _joints(obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    return np.asarray(obs[STATE][:7], np.float64)
+
+
+def composer_config(**overrides: Any) -> ComposerConfig:
+    """The composer settings of the gear reproduction (docs/gear-assembly.md): n = 10, S = 10 (a multiple of
+    the retrieval models' k = 5, so every retrieved neighbour weighs the same), 12 activations, a skill that
+    failed sits out the rest of the episode, MP and DMP pick/move within 0.01 count as tied (listed first:
+    MP), a 3-skill lookahead drawing all 5 neighbours per inner level with a 0.9 discount per activation."""
+    base = ComposerConfig(horizon=10, n_samples=10, max_activations=12, max_steps_per_activation=200,
+                          no_applicable="stop", fault_cooldown=None, tie_tolerance=0.01, lookahead=3,
+                          lookahead_samples=5, lookahead_discount=0.9)
+    return dataclasses.replace(base, **overrides)
+
+
+def make_composer(library: Mapping[str, Skill], models: GearModels, config: ComposerConfig) -> Composer:
+    """π_Ω over ``library`` with the models' planning-state encoder, goal scorer and initiation model."""
+    return Composer(list(library.values()), models.gse, models.encoder, config, initiation=models.initiation)
