@@ -72,7 +72,8 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
     from skillweave.tasks.gear import metrics
     from skillweave.tasks.gear.library import make_composer, make_library
 
-    env, _, _ = world(cfg)
+    # MP and DMP act on joints and poses only: their trials run without rendering (same physics, ~6x faster)
+    env, _, _ = world(cfg, render=kind in ("composed", "selection") or method == "CNN")
     m = loaded_models(models, cfg)
     lib = make_library(m, env, insert_head, with_dynamics=kind in ("composed", "selection"))
     rng = np.random.default_rng(10_000 + seed)
@@ -132,8 +133,8 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         cells += [{"kind": "subtask", "method": "CNN", "task": "insert", "seed": s, "insert_head": h, "cfg": c0}
                   for s in seeds]
         cells += [{**comp, "seed": s, "insert_head": h, "cfg": c0, "lookahead": la} for s in seeds]
-    # progress-aware selection (issue 21): the same composer with the stall cooldown, every training seed
-    cells += [{**comp, "seed": s, "cfg": c, "lookahead": la, "stall": True} for c in cfgs for s in seeds]
+    # progress-aware selection (issue 21): the same composer with the stall cooldown (first training seed)
+    cells += [{**comp, "seed": s, "cfg": c0, "lookahead": la, "stall": True} for s in seeds]
     for c in cells:
         c["models"] = str(models)
     res = run_cells(_trial_cell, cells, backend, desc="evaluation trials")
@@ -146,7 +147,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     composed = rows("composed", insert_head="small", lookahead=la, stall=False)
     table2: dict[str, Any] = metrics.method_rows(main, METHODS)
     table2["composed"] = metrics.composed_row(composed)
-    table2["composed_greedy"] = metrics.composed_row(rows("composed", insert_head="small", lookahead=1))
+    table2["composed_greedy"] = metrics.composed_row(rows("composed", insert_head="small", lookahead=1, stall=False))
     robustness: dict[str, Any] = {"training_seeds": list(config.train_seeds), "composed_full": [], "greedy_full": [],
                                   "wilson95_per_seed": [], "wilson95": table2["composed"]["wilson95"]}
     for c in cfgs:
@@ -155,7 +156,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         robustness["composed_full"].append(own["full"])
         robustness["wilson95_per_seed"].append(own["wilson95"])
         robustness["greedy_full"].append(metrics.success_rate(rows("composed", insert_head="small", lookahead=1,
-                                                                   train_seed=c.train_seed)))
+                                                                   stall=False, train_seed=c.train_seed)))
     selection = metrics.selection_summary(rows("selection"), {c.train_seed: rows("selection", train_seed=c.train_seed)
                                                               for c in cfgs})
     table1 = {h: {"insert": metrics.success_rate(rows("subtask", insert_head=h, method="CNN", task="insert",

@@ -58,9 +58,10 @@ JOINT_SPEED = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 
 
 @functools.cache
-def shared_env(image_size: int) -> GearAssemblyEnv:
-    """One environment per process and image size (renderers are expensive to create)."""
-    return GearAssemblyEnv(GearAssemblyConfig(image_size=image_size, max_steps=1000))
+def shared_env(image_size: int, render: bool = True) -> GearAssemblyEnv:
+    """One environment per process and image size (renderers are expensive to create). ``render=False``:
+    no camera images (what MP and DMP skills alone need; rendering costs most of a step)."""
+    return GearAssemblyEnv(GearAssemblyConfig(image_size=image_size, max_steps=1000, render=render))
 
 
 @functools.cache

@@ -125,12 +125,12 @@ def model_paths(cfg: TrainingConfig, root: Path) -> dict[str, Path]:
 
 
 # -- cells (each sets its own threads and builds what it needs from the cached models) ----------------------
-def world(cfg: TrainingConfig) -> tuple[Any, Any, Any]:
+def world(cfg: TrainingConfig, render: bool = True) -> tuple[Any, Any, Any]:
     """(env, kinematics, skill geometry) of this process, with its threads fixed."""
     from skillweave.tasks.gear import library
 
     library.set_threads(cfg.torch_threads)
-    return library.shared_env(cfg.image_size), *library.shared_kinematics()
+    return library.shared_env(cfg.image_size, render), *library.shared_kinematics()
 
 
 def loaded_models(models: str, cfg: TrainingConfig) -> Any:
