@@ -77,7 +77,7 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
     m = loaded_models(models, cfg)
     lib = make_library(m, env, insert_head, with_dynamics=kind in ("composed", "selection"))
     rng = np.random.default_rng(10_000 + seed)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out: dict[str, Any] = {"kind": kind, "method": method, "task": task, "seed": seed, "insert_head": insert_head,
                            "train_seed": cfg.train_seed, "lookahead": lookahead, "stall": stall}
     ccfg = dataclasses.replace(cfg.composer, lookahead=lookahead, stall_cooldown=cfg.stall_cooldown if stall else None)
@@ -93,7 +93,7 @@ def _trial_cell(kind: str, method: str, task: str, seed: int, models: str, cfg: 
         rep = selection_report(make_composer(lib, m, ccfg), env, [seed])
         out.update(success=rep.successes == 1, agreements=rep.agreements, decisions=rep.decisions,
                    per_skill={n: c.summary() for n, c in rep.per_skill.items()}, disagreements=rep.disagreements)
-    out["wall_s"] = time.perf_counter() - t0
+    out["wall_s"], out["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
     return out
 
 
