@@ -106,7 +106,7 @@ def test_tables_from_trial_rows():
              "wasted": 0},
             {"success": False, "sequence": ["CNN_pick", "MP_move"], "faults": [], "decide_ms": [3.0], "wasted": 2}]
     row = metrics.composed_row(comp)
-    assert row["full"] == 0.5 and row["pick"] == 1.0 and row["move"] == 0.5 and row["insert"] == 0.5 and row["trials"] == 2
+    assert (row["full"], row["pick"], row["move"], row["insert"], row["trials"]) == (0.5, 1.0, 0.5, 0.5, 2)
     assert row["wilson95"][0] < 0.5 < row["wilson95"][1]
     seq = metrics.sequence_summary(comp)
     assert seq["sequence_starts_mp_mp_cnn"] == 0.5 and seq["decide_ms_median"] == 2.0

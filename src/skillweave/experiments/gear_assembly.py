@@ -163,11 +163,13 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
                                                       train_seed=c0.train_seed)),
                   "full": metrics.success_rate(rows("composed", insert_head=h, lookahead=la, stall=False,
                                                     train_seed=c0.train_seed))} for h in config.heads}
-    wasted = {"with": metrics.wasted_summary(rows("composed", insert_head="small", lookahead=la, stall=True)),
-              "without": metrics.wasted_summary(composed),
-              "definition": "an activation after which G did not rise by more than 1e-3, or that re-selects the "
-                            "skill whose activation just before ended without success; the goal-reaching one never",
-              "stall_cooldown": config.stall_cooldown, "stall_tolerance": config.composer.stall_tolerance}
+    stalls = {"with": metrics.wasted_summary(rows("composed", insert_head="small", lookahead=la, stall=True)),
+              "without": metrics.wasted_summary(composed)}
+    wasted = {k: v["mean"] for k, v in stalls.items()}  # wasted activations per composed run
+    wasted["detail"] = {**stalls, "stall_cooldown": config.stall_cooldown, "tolerance": 1e-3,
+                        "definition": "an activation after which G did not rise by more than 1e-3, or that re-selects "
+                                      "the skill whose activation just before ended without success; never the "
+                                      "goal-reaching one. 'with': the stall cooldown, first training seed"}
     results = {
         "table2": table2, "table1": table1, "robustness": robustness, "selection": selection,
         "wasted_activations": wasted, **metrics.sequence_summary(composed),
