@@ -8,7 +8,7 @@ _ENVS = {
     # tasks' own environments, by entry-point string (no import: envs sits below tasks)
     "skillweave/RandomWalk-v0": "skillweave.tasks.random_walk.env:RandomWalkEnv",
     "skillweave/StageTask-v0": "skillweave.tasks.stage.env:StageTaskEnv",
-    "skillweave/GearAssembly-v0": "skillweave.envs.gear_assembly:GearAssemblyEnv",
+    "skillweave/GearAssembly-v0": "skillweave.tasks.gear.env:GearAssemblyEnv",
     "skillweave/Navigation2D-v0": "skillweave.envs.navigation2d:Navigation2DEnv",
 }
 
