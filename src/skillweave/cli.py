@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             console.print(f"[bold]{e.name:22s}[/bold] {e.summary}")
         return 0
     if args.command == "demo":
-        from skillweave.experiments import demo
+        from skillweave import demo
 
         return demo.main(args.out, _backend(args), console)
     if args.command == "reproduce":

@@ -73,7 +73,7 @@ class Config:
     rule_point: str = "mid"  # RuleValidity: the middle of every threshold's envelope (see docs)
     rule_scenes: int | None = None  # training scenes the rule envelope is fitted on (None: all spec_scenes)
     rule_f_max: int = 1  # Eq. 14's attention buffer F_max (given): no point may enter a region
-    rule_time_limit_s: float = 60.0  # per CP-SAT solve (a guard against a hung solver, never reached)
+    rule_work_limit: float = 60.0  # CP-SAT deterministic work units per solve (a guard, never reached)
     eval_seeds: int = 300
     seed: int = 0
     quick: bool = False
@@ -134,7 +134,7 @@ def learn_models(cfg: Config) -> dict[str, Any]:
         scenes = [split.scenes[i] for i, ts in enumerate(used) for _ in ts]
         try:
             rules[t] = fit_scene_rules(trs, scenes, np.concatenate(split.valid[: cfg.rule_scenes]), cfg.rule_f_max,
-                                       RuleConfig(time_limit_s=cfg.rule_time_limit_s))
+                                       RuleConfig(work_limit=cfg.rule_work_limit))
         except InfeasibleRulesError as e:  # Eq. 14 cannot express this type's rule: no hard constraint
             rules[t] = {"infeasible": True, "conflicting_examples": len(e.conflict), "examples": len(trs)}
     return {"gse": gse, "outcome": outcome, "spec": spec, "rules": rules,
