@@ -16,8 +16,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = """
 import hashlib, json, sys
 import numpy as np
-from skillweave.envs.gear_assembly import GearAssemblyConfig, GearAssemblyEnv
-from skillweave.skills.gear import GearKinematics
+from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
+from skillweave.tasks.gear.kinematics import GearKinematics
 from skillweave.skills.motion_planning import JointSpacePlanner, PlannerConfig
 
 
