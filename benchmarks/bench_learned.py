@@ -22,9 +22,10 @@ import torch
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.core.episode import Episode
 from skillweave.core.results import machine_info
-from skillweave.dynamics import VAE, MLPDynamics, VAEConfig, VAEStateEncoder
+from skillweave.dynamics import MLPDynamics
 from skillweave.dynamics.mlp import _TorchMLP
 from skillweave.envs.stage_task import IMAGE_KEY, StageTaskConfig, StageTaskEnv, demonstrate
+from skillweave.representation import VAE, VAEConfig, VAEStateEncoder
 from skillweave.scoring import DecodedGoalScorer, GoalScoreEstimator, GSEConfig
 from skillweave.skills.planner import WaypointPlannerSkill
 

@@ -6,8 +6,9 @@ import torch
 
 from skillweave.core.interfaces import BatchableDynamics, Dynamics
 from skillweave.core.validation import InvalidInputError
-from skillweave.dynamics import VAE, AnalyticDynamics, DynamicsTrainConfig, MLPDynamics, VAEConfig, nstep_errors
+from skillweave.dynamics import AnalyticDynamics, DynamicsTrainConfig, MLPDynamics, nstep_errors
 from skillweave.networks.normalization import images_to_unit
+from skillweave.representation import VAE, VAEConfig
 
 torch.set_num_threads(1)
 

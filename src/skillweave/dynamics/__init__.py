@@ -1,4 +1,5 @@
-"""Latent state (VAE) and per-skill forward dynamics: learned MLP/MDN models and analytic ones."""
+"""Per-skill forward dynamics: learned MLP/MDN models and analytic ones (the VAE latent state they run on
+is in ``skillweave.representation``)."""
 
 from skillweave.dynamics.activations import Activations
 from skillweave.dynamics.analytic import AnalyticDynamics
@@ -8,10 +9,8 @@ from skillweave.dynamics.metrics import nstep_errors
 from skillweave.dynamics.mlp import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 from skillweave.dynamics.retrieval import RetrievalModel
-from skillweave.dynamics.vae import VAE, VAEConfig, VAEStateEncoder
 
 __all__ = [
-    "VAE",
     "Activations",
     "AnalyticDynamics",
     "DynamicsTrainConfig",
@@ -22,8 +21,6 @@ __all__ = [
     "MLPOutcomeModel",
     "OutcomeConfig",
     "RetrievalModel",
-    "VAEConfig",
-    "VAEStateEncoder",
     "collect_activations",
     "nstep_errors",
     "run_sequence",

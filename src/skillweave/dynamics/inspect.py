@@ -13,7 +13,7 @@ import numpy as np
 
 from skillweave.dynamics.metrics import nstep_errors
 from skillweave.dynamics.mlp import MLPDynamics
-from skillweave.dynamics.vae import VAE
+from skillweave.representation.vae import VAE
 
 
 def strided(seqs: Sequence[np.ndarray], stride: int, pad: int) -> list[np.ndarray]:

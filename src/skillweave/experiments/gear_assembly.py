@@ -398,7 +398,7 @@ def _load_models(models: Path, cfg: Config, heads: tuple[str, ...]) -> dict[str,
         return _CACHE[key]
     from safetensors.numpy import load_file
 
-    from skillweave.dynamics.vae import VAE
+    from skillweave.representation.vae import VAE
     from skillweave.scoring.adapters import ViewEnsembleScorer
     from skillweave.scoring.gse import GoalScoreEstimator
     from skillweave.skills.dmp import DMPModel
@@ -597,7 +597,7 @@ def _load_rollouts(path: Path) -> list[dict[str, Any]]:
 def _fit_cell(kind: str, out: str, cfg: Config, models: str, task: str = "", head: str = "small") -> str:
     """Train one artifact from the cached demonstrations (a VAE, or a CNN policy) and save it to ``P[out]``."""
     _setup_threads(cfg.torch_threads)
-    from skillweave.dynamics.vae import VAE, VAEConfig
+    from skillweave.representation.vae import VAE, VAEConfig
     from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig
 
     P = model_paths(cfg, Path(models))

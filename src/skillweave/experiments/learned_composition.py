@@ -30,7 +30,7 @@ from skillweave.core.episode import Episode
 from skillweave.core.results import SeedSplit, rate_with_interval, seed_ranges, write_results
 from skillweave.core.skill import Skill
 from skillweave.data import save_episodes
-from skillweave.dynamics import VAE, DynamicsTrainConfig, MLPDynamics, VAEConfig, VAEStateEncoder
+from skillweave.dynamics import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.inspect import dynamics_error, plot_predictions
 from skillweave.envs.stage_task import (
     IMAGE_KEY,
@@ -41,6 +41,7 @@ from skillweave.envs.stage_task import (
     StageTaskEnv,
     demonstrate,
 )
+from skillweave.representation import VAE, VAEConfig, VAEStateEncoder
 from skillweave.scoring import GoalScoreEstimator, GSEConfig, spearman
 from skillweave.scoring.inspect import gse_metrics, plot_gse_traces
 from skillweave.skills.dmp import DMPConfig, DMPModel, DMPSkill

@@ -2,8 +2,10 @@
 
 Independent of the state space: the loop only needs a Gymnasium env whose actions are displacements, a
 :class:`~skillweave.interact.demonstrators.Demonstrator`, and :class:`StateMaps` saying what the policy
-reads and in which space nodes live (the 2-D task: location + visited count / location; the later camera
-task: a VAE latent).
+reads and in which space nodes live (the 2-D task: location + visited count / location; the camera task:
+a VAE latent, ``interact.latent``). Observations are arrays or dicts of arrays (e.g. image + proprioception);
+a demonstration stores them stacked per key. Learned maps refit themselves after each demonstration
+(``StateMaps.refit``); the nodes are then rebuilt from every demonstration in the new space.
 
     1–3  initial demonstrations (no interventions) → nodes → policy π
     4    for each further demonstration:
@@ -14,8 +16,9 @@ task: a VAE latent).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -27,17 +30,52 @@ from skillweave.interact.nodes import NodeConfig, NodeSet
 from skillweave.interact.policy import GPPolicy, GPPolicyConfig
 
 
+Observations = Any
+"""A batch of observations: an array (T, d_obs), or a dict of arrays with a leading axis T per key."""
+
+
+def stack_observations(frames: Sequence[Any]) -> Observations:
+    """One observation per step (arrays, or dicts of arrays) → a batch with a leading step axis."""
+    if frames and isinstance(frames[0], dict):
+        return {k: np.stack([np.asarray(f[k]) for f in frames]) for k in frames[0]}
+    return np.asarray(frames)
+
+
+def take_observations(obs: Observations, index: Any) -> Observations:
+    """``obs[index]`` along the step axis, for an array or per key of a dict."""
+    if isinstance(obs, dict):
+        return {k: v[index] for k, v in obs.items()}
+    return obs[index]
+
+
+def n_observations(obs: Observations) -> int:
+    """Length T of a batch of observations."""
+    if isinstance(obs, dict):
+        return len(next(iter(obs.values())))
+    return len(obs)
+
+
+def _batch_of_one(obs: Any) -> Observations:
+    if isinstance(obs, dict):
+        return {k: np.asarray(v)[None] for k, v in obs.items()}
+    return obs[None]
+
+
 @dataclass(frozen=True)
 class StateMaps:
     """How observations feed the policy and the nodes.
 
     Args:
-        policy_input: observations (T, d_obs) -> policy inputs (T, d_in).
-        node_state: observations (T, d_obs) -> node-space states (T, d).
+        policy_input: observations (T, …) -> policy inputs (T, d_in).
+        node_state: observations (T, …) -> node-space states (T, d).
+        refit: for learned maps, called with every demonstration so far after each one from the
+            ``n_initial``-th on (before nodes and π are updated); returns True when the maps changed, so
+            that nodes and π are recomputed in the new space. None: fixed maps.
     """
 
-    policy_input: Callable[[np.ndarray], np.ndarray]
-    node_state: Callable[[np.ndarray], np.ndarray]
+    policy_input: Callable[[Observations], np.ndarray]
+    node_state: Callable[[Observations], np.ndarray]
+    refit: Callable[[Sequence[Demonstration]], bool] | None = None
 
 
 @dataclass(frozen=True)
@@ -68,7 +106,8 @@ class Demonstration:
     """One recorded demonstration.
 
     Args:
-        observations: shape (T + 1, d_obs), including the final observation.
+        observations: shape (T + 1, d_obs), including the final observation (dict observations: a dict of
+            arrays (T + 1, …) per key).
         demo_actions: the demonstrator's commands Π(o_t), shape (T, d_a).
         executed: what was executed (pushed steps differ), shape (T, d_a).
         intervened: shape (T,), True for steps in D_I.
@@ -76,7 +115,7 @@ class Demonstration:
         alignment: Δπ at each step (nan while the window fills or π is not consulted), shape (T,).
     """
 
-    observations: np.ndarray
+    observations: Observations
     demo_actions: np.ndarray
     executed: np.ndarray
     intervened: np.ndarray
@@ -106,7 +145,7 @@ def record_demonstration(
     for _ in range(max_steps):
         demo_action = demonstrator.act(obs, rng)
         if consult:
-            pi_action = policy.act(maps.policy_input(obs[None])[0])
+            pi_action = policy.act(maps.policy_input(_batch_of_one(obs))[0])
         else:
             pi_action = np.zeros_like(demo_action)  # the baselines never look at π
         align.append(controller.alignment() if consult else np.nan)
@@ -120,7 +159,7 @@ def record_demonstration(
             success = bool(info.get("success", terminated))
             break
     return Demonstration(
-        observations=np.asarray(observations),
+        observations=stack_observations(observations),
         demo_actions=np.asarray(commands),
         executed=np.asarray(executed),
         intervened=np.asarray(flags, dtype=bool),
@@ -134,7 +173,7 @@ def training_set(demos: list[Demonstration], maps: StateMaps) -> tuple[np.ndarra
     xs, ys = [], []
     for d in demos:
         keep = ~d.intervened
-        xs.append(maps.policy_input(d.observations[:-1][keep]))
+        xs.append(maps.policy_input(take_observations(d.observations, np.flatnonzero(keep))))
         ys.append(d.demo_actions[keep])
     return np.concatenate(xs), np.concatenate(ys)
 
@@ -166,11 +205,11 @@ def run_lfii(
         controller = plain if i < config.n_initial else active
         demo = record_demonstration(env, demonstrator, policy, maps, controller, rng, seed, config.max_steps)
         demos.append(demo)
-        node_obs = maps.node_state(demo.observations)
-        if i + 1 == config.n_initial:
+        changed = maps.refit(demos) if maps.refit is not None and i + 1 >= config.n_initial else False
+        if i + 1 == config.n_initial or (changed and nodes is not None):
             nodes = NodeSet.from_demonstrations([maps.node_state(d.observations) for d in demos], config.nodes)
         elif nodes is not None:
-            nodes.update(node_obs)
+            nodes.update(maps.node_state(demo.observations))
         if i + 1 >= config.n_initial:
             policy.fit(*training_set(demos, maps))
     assert nodes is not None

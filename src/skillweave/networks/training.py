@@ -37,6 +37,7 @@ def train_minibatch(
     seed: int,
     val_fn: Callable[[], float] | None = None,
     patience: int | None = None,
+    lr_decay_steps: int | None = None,
     desc: str = "train",
     progress: bool = False,
 ) -> TrainReport:
@@ -53,9 +54,15 @@ def train_minibatch(
         seed: shuffling seed.
         val_fn: evaluates the validation loss (called in eval mode).
         patience: early-stopping patience in epochs; ``None`` disables it.
+        lr_decay_steps: decay the learning rate linearly to zero over this many optimiser steps
+            (``None``: constant).
     """
     params = [p for m in modules for p in m.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
+    sched = None
+    if lr_decay_steps is not None:
+        n_decay = max(int(lr_decay_steps), 1)
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda k: max(0.0, 1.0 - k / n_decay))
     gen = torch.Generator().manual_seed(seed)
     report = TrainReport(epochs_run=0, best_epoch=0, stopped_early=False)
     best, best_state, bad = np.inf, None, 0
@@ -74,6 +81,8 @@ def train_minibatch(
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            if sched is not None:
+                sched.step()
             total += float(loss.detach()) * len(idx)
             count += len(idx)
         report.train_loss.append(total / max(count, 1))

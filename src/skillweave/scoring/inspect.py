@@ -96,7 +96,7 @@ def main(args: argparse.Namespace) -> int:
     episodes = load_dataset(args.episodes)
     missing = [k for k in gse.config.feature_keys if k not in episodes[0].features]
     if missing and args.vae is not None:
-        from skillweave.dynamics.vae import VAE
+        from skillweave.representation.vae import VAE
 
         vae = VAE.load(args.vae)
         for k in missing:

@@ -34,6 +34,7 @@ from skillweave.networks import (
 from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
 from skillweave.networks.training import TrainReport, train_minibatch
+from skillweave.representation.losses import gaussian_kl, reparameterize
 
 
 @dataclass
@@ -164,10 +165,10 @@ class NeuralPolicy:
 
         def losses(rows: torch.Tensor, sample: bool) -> torch.Tensor:
             mu, logvar = net.encode(x[rows])
-            z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample else mu
+            z = reparameterize(mu, logvar) if sample else mu
             bc = mdn_nll(net.policy(z, None if st is None else st[rows]), a[rows])
             rec = ((net.decoder(z) - target_img[rows]) ** 2).flatten(1).mean(1) * (0.5 / cfg.recon_sigma**2)
-            kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).mean(1)
+            kl = gaussian_kl(mu, logvar).mean(1)
             return (bc + cfg.vae_weight * (rec + cfg.beta * kl)).mean()
 
         self.report = train_minibatch(

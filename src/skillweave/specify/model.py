@@ -26,6 +26,7 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.networks.checkpoint import CONFIG_FILE, load_checkpoint, load_state_strict, save_checkpoint
+from skillweave.representation.losses import gaussian_kl, reparameterize
 from skillweave.specify.bezier import bezier_path, fit_control_points
 
 VARIANTS = ("full", "ae", "classifier")
@@ -483,11 +484,11 @@ class SpecificationModel:
                 r = slice(0, cfg.recon_batch)
                 z_rec = mu[r]
                 if cfg.beta > 0:
-                    z_rec = z_rec + torch.randn(z_rec.shape, generator=gen) * (0.5 * logvar[r]).exp()
+                    z_rec = reparameterize(z_rec, logvar[r], gen)
                 rec = ((self.net.decode(z_rec) - x[r]) ** 2).mean()
                 loss = loss + cfg.alpha * rec
             if cfg.beta > 0:
-                kl = (-0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(-1)).mean()
+                kl = gaussian_kl(mu, logvar).sum(-1).mean()
                 loss = loss + cfg.beta * kl
             if len(rows):
                 # C sees the posterior mean: the sampled z_I drowned the validity signal in our tests

@@ -1,5 +1,6 @@
-"""VAE over image observations: the latent state s_t of thesis Fig 14, with a decoder shared by the
-reconstruction and by the per-skill dynamics predictions (so predicted futures can be rendered)."""
+"""Small VAE over image observations (encoder heads from ``networks``, latent 8 by default): the latent
+state s_t of thesis Fig 14, with a decoder shared by the reconstruction and by the per-skill dynamics
+predictions (so predicted futures can be rendered)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from skillweave.networks import make_decoder, make_encoder
 from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
+from skillweave.representation.losses import gaussian_kl, reparameterize
 
 
 @dataclass
@@ -103,10 +105,10 @@ class VAE:
 
         def loss(idx: torch.Tensor) -> torch.Tensor:
             mu, logvar = net.encode(x[idx])
-            z = mu + torch.randn_like(mu) * (0.5 * logvar).exp()
+            z = reparameterize(mu, logvar)
             err = weight[idx] * (net.decoder(z) - target[idx]) ** 2
             rec = err.flatten(1).sum(1) * (0.5 / cfg.recon_sigma**2)
-            kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(1)
+            kl = gaussian_kl(mu, logvar).sum(1)
             return (rec + cfg.beta * kl).mean() / target[0].numel()
 
         self.report = train_minibatch(
