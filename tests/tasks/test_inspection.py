@@ -130,6 +130,17 @@ def test_the_camera_over_a_part_sees_that_part_s_colour_and_never_the_arm(env):
         np.testing.assert_array_equal(obs["image"], env.render_camera(with_robot=True))
 
 
+def test_image_up_and_right_are_the_keyboard_s_up_and_right(env):
+    """A part ahead of the camera along a key's direction shows up on that side of the image."""
+    h = InspectionConfig().inspect_height
+    for key, (axis, sign) in {2: (0, -1), 0: (1, 1)}.items():  # up: row falls; right: column grows
+        start = np.append(LAYOUT[0], TABLE_Z + h) - 0.05 * KEY_DIRECTIONS[key]
+        obs, _ = env.reset(seed=0, options={"parts_xy": LAYOUT, "start": start})
+        rows, cols = np.nonzero(_hue_class(obs["image"].reshape(-1, 3)).reshape(64, 64) == 0)
+        centroid = (rows.mean(), cols.mean())
+        assert sign * (centroid[axis] - 31.5) > 8, (key, centroid)
+
+
 def test_parts_count_only_in_order(env):
     h = InspectionConfig().inspect_height
     obs, _ = env.reset(seed=0, options={"parts_xy": LAYOUT, "start": np.append(LAYOUT[1], TABLE_Z + h)})
