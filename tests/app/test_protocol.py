@@ -53,7 +53,8 @@ def test_health_index_and_static_assets(client):
     js = client.get("/static/app.js").text
     for text in (page.text, js, client.get("/static/style.css").text):
         assert "http://" not in text and "https://" not in text  # no CDN: everything ships with the package
-    assert client.get("/api/config").json()["tasks"] == ["navigation2d", "gear_assembly"]
+    tasks = client.get("/api/config").json()["tasks"]
+    assert tasks == ["navigation2d", "gear_assembly", "inspection", "inspection_moving"]
 
 
 def test_teleop_keys_move_the_robot_and_frames_echo_the_key(client):

@@ -31,6 +31,7 @@ from skillweave.core.validation import InvalidInputError
 
 from .composition import find_traces, load_trace_text, trace_view
 from .gear_teleop import GearTeleopSession
+from .inspection_teleop import INSPECTION_TASKS, InspectionTeleopSession
 from .labelling import LabelConfig, LabelSession
 from .protocol import (
     MAX_HTTP_BODY,
@@ -207,9 +208,13 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         return trace_view(load_trace_text(raw), name)
 
     # --- teleoperation ------------------------------------------------------------------------------
-    def make_session(task: str, seed: int) -> TeleopSession | GearTeleopSession:
+    Session = TeleopSession | GearTeleopSession | InspectionTeleopSession
+
+    def make_session(task: str, seed: int) -> Session:
         if task == "gear_assembly":
             return GearTeleopSession(data_dir / "gear_assembly", seed=seed)
+        if task in INSPECTION_TASKS:
+            return InspectionTeleopSession(data_dir / task, task, seed=seed, app_hz=cfg.teleop.control_hz)
         return TeleopSession(store, seed=seed)
 
     @app.websocket("/ws/teleop")
@@ -222,7 +227,7 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         # One thread owns the session: a MuJoCo renderer's GL context is bound to the thread that made it,
         # and serialising every call there means ticks and messages never interleave inside a session.
         worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="teleop")
-        session: TeleopSession | GearTeleopSession | None = None
+        session: Session | None = None
         ticker: asyncio.Task[None] | None = None
 
         async def call(fn: Any, *args: Any) -> Any:

@@ -31,7 +31,7 @@ from skillweave.tasks.navigation2d import MAPS, lfii_config
 
 from .render import MapView, png_data_url, render_frame
 
-TASKS: tuple[str, ...] = ("navigation2d", "gear_assembly")
+TASKS: tuple[str, ...] = ("navigation2d", "gear_assembly", "inspection", "inspection_moving")
 DIRECTION_VECTORS = {"right": (1, 0), "left": (-1, 0), "up": (0, 1), "down": (0, -1)}
 NO_ALIGNMENT = -1.0  # stored for steps where Δπ was undefined (window filling / π not consulted)
 DEMO_ACTION = "demo_action"

@@ -97,19 +97,23 @@ function onFrame(m) {
         `${(lat.reduce((a, b) => a + b, 0) / lat.length).toFixed(0)} mean, ${Math.max(...lat).toFixed(0)} max`;
     });
   };
+  const inspection = m.task.startsWith("inspection");
   img.width = m.task === "gear_assembly" ? 384 : 768;
-  // LfII runs on the 2-D task only (the gear task's node space is a VAE latent, not offered here)
-  for (const el of document.querySelectorAll(".lfii-only")) el.hidden = m.task === "gear_assembly";
+  // LfII runs on the 2-D task only (the robot tasks' node space is a VAE latent, not offered here)
+  for (const el of document.querySelectorAll(".lfii-only")) el.hidden = m.task !== "navigation2d";
   img.src = m.image;
   const where = m.task === "gear_assembly"
     ? `grip x ${m.state.x.toFixed(3)}, y ${m.state.y.toFixed(3)}, z ${m.state.z.toFixed(3)} m, gripper ${m.state.gripper}` +
       (m.state.gear_in_hand ? ", gear in hand" : "")
+    : inspection
+    ? `camera x ${m.state.x.toFixed(3)}, y ${m.state.y.toFixed(3)}, z ${m.state.z.toFixed(3)} m, inspected ` +
+      `${m.state.n_visited}/4` + (m.state.next_part ? `, next: ${m.state.next_part}` : "")
     : `x ${m.state.x.toFixed(2)}, y ${m.state.y.toFixed(2)}, visited ${m.state.n_visited}`;
   $("state").textContent = where +
     (m.done ? (m.success ? " — all targets reached: press Enter to store" : " — time is up: press Enter") : "");
   $("steps").textContent = m.steps;
   $("n-demos").textContent = m.n_demos;
-  if (m.task !== "gear_assembly") $("n-initial").textContent = m.n_initial;
+  if (m.task === "navigation2d") $("n-initial").textContent = m.n_initial;
   $("strategy").textContent = m.strategy + (m.lfii_on && !m.lfii_ready ? ` (LfII after ${m.n_initial} demos)` : "");
   $("alignment").textContent = m.alignment === null ? "–" : m.alignment.toFixed(3);
   $("threshold").textContent = m.threshold.toFixed(3);
