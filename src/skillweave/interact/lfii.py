@@ -29,7 +29,6 @@ from skillweave.interact.interventions import InterventionConfig, InterventionCo
 from skillweave.interact.nodes import NodeConfig, NodeSet
 from skillweave.interact.policy import GPPolicy, GPPolicyConfig
 
-
 Observations = Any
 """A batch of observations: an array (T, d_obs), or a dict of arrays with a leading axis T per key."""
 

@@ -193,6 +193,11 @@ class ImageVAE:
         torch.manual_seed(seed)
         self.norm = FeatureNormalizer.fit(x, "ImageVAE images")
         self.net = _ResVAENet(self.config)
+        # Start the output at the mean colour: Adam moves a bias by ~lr per step, so a light background
+        # (logit ≈ 3.5) would otherwise take thousands of steps to reach from the sigmoid's 0.5.
+        mean = images_to_unit(x).mean(dim=(0, 2, 3)).clamp(0.02, 0.98)
+        with torch.no_grad():
+            self.net.out.bias.copy_(torch.log(mean / (1 - mean)))
         self.history, self._n_fits = [], 0
         return self._train(x, self.config.epochs if epochs is None else epochs, seed)
 

@@ -76,7 +76,8 @@ def structural_loss(
 
 
 def image_sharpness(images: torch.Tensor) -> torch.Tensor:
-    """Mean absolute finite-difference magnitude per image, (B, C, H, W) → (B,): blur lowers it."""
-    dx = (images[..., :, 1:] - images[..., :, :-1]).abs().flatten(1).mean(1)
-    dy = (images[..., 1:, :] - images[..., :-1, :]).abs().flatten(1).mean(1)
-    return 0.5 * (dx + dy)
+    """RMS finite difference per image, (B, C, H, W) → (B,). Blur lowers it (a mean *absolute* difference
+    would not: smoothing an edge spreads the same total change over more pixels)."""
+    dx = (images[..., :, 1:] - images[..., :, :-1]).pow(2).flatten(1).mean(1)
+    dy = (images[..., 1:, :] - images[..., :-1, :]).pow(2).flatten(1).mean(1)
+    return (0.5 * (dx + dy)).sqrt()
