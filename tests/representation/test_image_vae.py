@@ -49,7 +49,7 @@ def test_fit_reduces_loss_fine_tune_continues_and_checkpoint_round_trips(tmp_pat
     # a config that does not match the weights names the mismatch
     meta["config"]["widths"] = [8, 32]
     (tmp_path / "vae" / "config.json").write_text(json.dumps(meta))
-    with pytest.raises(InvalidInputError, match="config.json does not match model.safetensors"):
+    with pytest.raises(InvalidInputError, match=r"config\.json does not match model\.safetensors"):
         ImageVAE.load(tmp_path / "vae")
 
 
