@@ -9,10 +9,10 @@ the env steps every ``app_hz / control_hz`` ticks while a key is held, the first
 moving parts it keeps stepping after the first press: see :meth:`InspectionTeleopSession.step`).
 
 The page shows the wrist camera (what the robot's learner sees, drawn larger than the 64 px it records) beside
-robosuite's front view of the table, and names the next part to inspect. There is no LfII here: its node space
-for this task is a VAE latent, built offline by the experiment. Finished episodes (64 px wrist images, camera
-position, parts, actions, key indices) go through the crash-safe :class:`EpisodeRecorder` in
-``<data>/<task>``.
+a top-down overview of the table (oriented like the wrist image: the robot at the bottom) and names the next
+part to inspect. There is no LfII here: its node space for this task is a VAE latent, built offline by the
+experiment. Finished episodes (64 px wrist images, camera position, parts, actions, key indices) go through the
+crash-safe :class:`EpisodeRecorder` in ``<data>/<task>``.
 """
 
 from __future__ import annotations
@@ -72,8 +72,10 @@ class InspectionTeleopSession:
             InspectionEnv,
             KeyboardInspection,
         )
+        from skillweave.tasks.inspection.env import OVERVIEW
 
         self._image = Image
+        self._overview = OVERVIEW
         self._key_directions = KEY_DIRECTIONS
         self._part_names = PART_NAMES
         self._n_parts = N_PARTS
@@ -171,11 +173,11 @@ class InspectionTeleopSession:
         return True
 
     def _render_view(self) -> str:
-        """The wrist camera beside the front view, as a PNG data URL (re-rendered only after an env step)."""
+        """The wrist camera beside the overview, as a PNG data URL (re-rendered only after an env step)."""
         if self._view is None:
             n = self.view_px
             wrist = self.env.render_camera(n)
-            front = self.env.render_camera(n, camera="frontview", with_robot=True)
+            front = self.env.render_camera(n, camera=self._overview)
             self._view = png_data_url(self._image.fromarray(np.concatenate([wrist, front], axis=1)))
         return self._view
 

@@ -44,7 +44,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 
 from skillweave.core.validation import InvalidInputError
-from skillweave.envs.gear_assembly import HOME_Q, N_JOINTS, TABLE_Z, _ring, scene_xml
+from skillweave.envs.gear_assembly import HOME_Q, N_JOINTS, TABLE_Z, _look_at, _ring, scene_xml
 
 PART_NAMES = ("red base", "green gear", "blue peg", "purple small gear")
 N_PARTS = len(PART_NAMES)
@@ -58,6 +58,7 @@ PART_REGION = ((-0.24, 0.14), (-0.24, 0.24))
 WORKSPACE = ((-0.34, 0.16), (-0.30, 0.30), (TABLE_Z + 0.05, TABLE_Z + 0.40))
 START_HEIGHT = 0.26  # the camera starts this far above the table top, over a random point of the near half
 CAMERA = "wrist"
+OVERVIEW = "overview"
 
 
 @dataclass(frozen=True)
@@ -135,6 +136,11 @@ def inspection_xml() -> str:
         ET.SubElement(asset, "material", name=f"part{k}_mat", rgba=" ".join(f"{v:.2f}" for v in c),
                       specular="0", shininess="0", reflectance="0")
     ET.SubElement(asset, "material", name="peg_foot_mat", rgba="0.05 0.10 0.45 1", specular="0", shininess="0")
+    # A top-down overview of the part region, oriented like the wrist image (up = +x, right = -y), for a person
+    # teleoperating: the wrist camera alone rarely shows every part.
+    over = [-0.05, 0.0, TABLE_Z + 1.3]
+    ET.SubElement(world, "camera", name=OVERVIEW, pos=" ".join(map(str, over)),
+                  xyaxes=_look_at(over, [-0.05, 0.0, TABLE_Z], up=(1.0, 0.0, 0.0)), fovy="28")
     rgba = [" ".join(f"{v:.2f}" for v in c) for c in PART_RGBA]
     bodies = [ET.SubElement(world, "body", name=f"part{k}", mocap="true", pos=f"0 0 {TABLE_Z}") for k in range(4)]
     base, gear, peg, small = bodies
@@ -435,8 +441,8 @@ class InspectionEnv(gym.Env):
         return renderer.render()  # a new array each call
 
     def render(self) -> np.ndarray:
-        """A 128 px frame of the whole scene from robosuite's ``frontview`` camera."""
-        return self.render_camera(128, camera="frontview")
+        """A 128 px frame of the whole scene from the overview camera (behind and above the robot)."""
+        return self.render_camera(128, camera=OVERVIEW)
 
     def close(self) -> None:
         for r in (self._renderer, self._big_renderer):

@@ -1,0 +1,75 @@
+"""The inspection task in real headless Chromium: a person drives the wrist camera with the keyboard."""
+
+from __future__ import annotations
+
+import json
+import statistics
+
+import pytest
+
+from skillweave.app.server import AppConfig, ServerThread, create_app
+from skillweave.data.recorder import load_episodes
+
+from .conftest import SCREENSHOTS, shot
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory):
+    root = tmp_path_factory.mktemp("inspection")
+    with ServerThread(create_app(AppConfig(data_dir=root / "data", traces_dir=root, task="inspection"))) as url:
+        yield url, root / "data"
+
+
+@pytest.fixture(scope="module")
+def page(browser, server):
+    ctx = browser.new_context(viewport={"width": 1000, "height": 760})
+    p = ctx.new_page()
+    p.goto(server[0] + "/")
+    p.wait_for_function("window.sw && window.sw.connected && window.sw.lastFrame && "
+                        "window.sw.lastFrame.task === 'inspection'", timeout=60_000)
+    yield p
+    ctx.close()
+
+
+def state(page) -> dict:
+    return page.evaluate("window.sw.lastFrame")["state"]
+
+
+def hold(page, key: str, ms: int) -> None:
+    page.keyboard.down(key)
+    page.wait_for_timeout(ms)
+    page.keyboard.up(key)
+
+
+def test_keyboard_moves_the_camera_and_the_episode_is_stored(page, server):
+    s0 = state(page)
+    assert "next: red base" in page.locator("#state").inner_text()
+    assert page.locator(".lfii-only").first.is_hidden()
+    hold(page, "ArrowUp", 500)  # wrist image up = world +x
+    page.wait_for_timeout(200)
+    s1 = state(page)
+    assert s1["x"] > s0["x"] + 0.02 and abs(s1["y"] - s0["y"]) < 0.005
+    hold(page, "e", 400)  # lower
+    page.wait_for_timeout(200)
+    s2 = state(page)
+    assert s2["z"] < s1["z"] - 0.02
+    before = page.evaluate("window.sw.latencies.length")
+    for i in range(10):
+        key = "ArrowLeft" if i % 2 else "ArrowRight"
+        page.keyboard.down(key)
+        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
+        page.keyboard.up(key)
+        page.wait_for_timeout(60)
+    lat = page.evaluate(f"window.sw.latencies.slice({before})")
+    (SCREENSHOTS / "latency_inspection.json").write_text(json.dumps(
+        {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
+         "latency_ms_max": max(lat), "frame_rate_hz": page.evaluate("window.sw.fps"),
+         "render_px": [192, 384], "task": "inspection"}, indent=1))
+    assert statistics.median(lat) <= 150, lat
+    shot(page, "teleop_inspection.png")
+    page.keyboard.press("Enter")
+    page.wait_for_function("window.sw.lastEpisode && window.sw.lastEpisode.task === 'inspection'")
+    ep = page.evaluate("window.sw.lastEpisode")
+    assert ep["stored"] and ep["n_demos"] == 1
+    (stored,) = load_episodes(server[1] / "inspection")
+    assert len(stored) == ep["steps"] and stored["observation.images.wrist"].shape[1:] == (64, 64, 3)
