@@ -72,6 +72,11 @@ EXPERIMENTS: dict[str, ExperimentEntry] = {
             "skillweave.experiments.lfii_navigation",
             "ch. 5 Tables 8-9, Fig 35-36: learning from inverse intervention on 2-D navigation",
         ),
+        ExperimentEntry(
+            "lfii-inspection",
+            "skillweave.experiments.lfii_inspection",
+            "ch. 5 Table 10, Fig 36/38: LfII in a VAE latent of a Panda's wrist camera, static and moving parts",
+        ),
     ]
 }
 

@@ -19,9 +19,12 @@ Deterministic given ``config.seed`` and a fixed ``torch.get_num_threads()``.
 
 from __future__ import annotations
 
+import copy
+import hashlib
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -156,13 +159,36 @@ class FitRecord:
     losses: list[float] = field(default_factory=list)
 
 
+class FitCache:
+    """First fits by (config, frames, epochs, seed): a repeated :meth:`ImageVAE.fit` copies the stored result
+    (e.g. runs that share their first demonstrations, which train the same weights)."""
+
+    def __init__(self) -> None:
+        self._store: dict[str, tuple[Any, ...]] = {}
+
+    @staticmethod
+    def key(config: ImageVAEConfig, images: np.ndarray, epochs: int, seed: int) -> str:
+        h = hashlib.sha256(repr((config, images.shape, epochs, seed)).encode())
+        h.update(np.ascontiguousarray(images).tobytes())
+        return h.hexdigest()
+
+    def get(self, key: str) -> tuple[Any, ...] | None:
+        hit = self._store.get(key)
+        return copy.deepcopy(hit) if hit is not None else None
+
+    def put(self, key: str, value: tuple[Any, ...]) -> None:
+        self._store[key] = copy.deepcopy(value)
+
+
 class ImageVAE:
     """:meth:`fit` on frames (N, H, W, 3) uint8, :meth:`fine_tune` on more, :meth:`encode` → (N, d) latent
     means, :meth:`decode` latents → images; :meth:`save` / :meth:`load` as ``config.json`` +
-    ``model.safetensors`` + ``normalization.json``."""
+    ``model.safetensors`` + ``normalization.json``. With a :class:`FitCache`, a first fit on frames it has
+    seen (same config, epochs and seed) is copied instead of recomputed."""
 
-    def __init__(self, config: ImageVAEConfig | None = None) -> None:
+    def __init__(self, config: ImageVAEConfig | None = None, fit_cache: FitCache | None = None) -> None:
         self.config = config or ImageVAEConfig()
+        self.fit_cache = fit_cache
         self.net: _ResVAENet | None = None
         self.norm: FeatureNormalizer | None = None
         self.history: list[FitRecord] = []
@@ -190,6 +216,12 @@ class ImageVAE:
         """First fit from fresh weights on frames (N, H, W, 3); ``epochs``/``seed`` default to the config."""
         x = self._check_images(images, "ImageVAE.fit")
         seed = self.config.seed if seed is None else seed
+        epochs = self.config.epochs if epochs is None else epochs
+        key = FitCache.key(self.config, x, epochs, seed) if self.fit_cache is not None else ""
+        hit = self.fit_cache.get(key) if self.fit_cache is not None else None
+        if hit is not None:
+            self.net, self.norm, self.history, self._n_fits = hit
+            return self.history[-1]
         torch.manual_seed(seed)
         self.norm = FeatureNormalizer.fit(x, "ImageVAE images")
         self.net = _ResVAENet(self.config)
@@ -199,7 +231,10 @@ class ImageVAE:
         with torch.no_grad():
             self.net.out.bias.copy_(torch.log(mean / (1 - mean)))
         self.history, self._n_fits = [], 0
-        return self._train(x, self.config.epochs if epochs is None else epochs, seed)
+        record = self._train(x, epochs, seed)
+        if self.fit_cache is not None:
+            self.fit_cache.put(key, (self.net, self.norm, self.history, self._n_fits))
+        return record
 
     def fine_tune(self, images: np.ndarray, epochs: int, seed: int | None = None) -> FitRecord:
         """Continue training the current weights on frames (N, H, W, 3) (normalisation kept from :meth:`fit`)."""
