@@ -64,7 +64,7 @@ def test_keyboard_moves_the_camera_and_the_episode_is_stored(page, server):
     (SCREENSHOTS / "latency_inspection.json").write_text(json.dumps(
         {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
          "latency_ms_max": max(lat), "frame_rate_hz": page.evaluate("window.sw.fps"),
-         "render_px": [192, 384], "task": "inspection"}, indent=1))
+         "render_px": [160, 320], "task": "inspection"}, indent=1))
     assert statistics.median(lat) <= 150, lat
     shot(page, "teleop_inspection.png")
     page.keyboard.press("Enter")

@@ -58,7 +58,7 @@ class InspectionTeleopSession:
     """
 
     def __init__(self, data_dir: Path, task: str = "inspection", seed: int = 0, app_hz: float = 20.0,
-                 view_px: int = 192):
+                 view_px: int = 160):
         if task not in INSPECTION_TASKS:
             raise InvalidInputError(f"unknown inspection task {task!r}; choose from {', '.join(INSPECTION_TASKS)}")
         # imported here: MuJoCo + robosuite's scene assets cost seconds, paid only when someone picks this task

@@ -138,9 +138,9 @@ def inspection_xml() -> str:
     ET.SubElement(asset, "material", name="peg_foot_mat", rgba="0.05 0.10 0.45 1", specular="0", shininess="0")
     # A top-down overview of the part region, oriented like the wrist image (up = +x, right = -y), for a person
     # teleoperating: the wrist camera alone rarely shows every part.
-    over = [-0.05, 0.0, TABLE_Z + 1.3]
+    over = [-0.05, 0.0, TABLE_Z + 2.5]  # high and narrow: the arm in between is not magnified much
     ET.SubElement(world, "camera", name=OVERVIEW, pos=" ".join(map(str, over)),
-                  xyaxes=_look_at(over, [-0.05, 0.0, TABLE_Z], up=(1.0, 0.0, 0.0)), fovy="28")
+                  xyaxes=_look_at(over, [-0.05, 0.0, TABLE_Z], up=(1.0, 0.0, 0.0)), fovy="14.6")
     rgba = [" ".join(f"{v:.2f}" for v in c) for c in PART_RGBA]
     bodies = [ET.SubElement(world, "body", name=f"part{k}", mocap="true", pos=f"0 0 {TABLE_Z}") for k in range(4)]
     base, gear, peg, small = bodies
@@ -177,6 +177,11 @@ def inspection_xml() -> str:
 def _compiled_model() -> mujoco.MjModel:
     """The compiled scene (compiling robosuite's meshes takes seconds; every env gets its own copy)."""
     return mujoco.MjModel.from_xml_string(inspection_xml())
+
+
+def _close_renderers(renderers: dict[int, mujoco.Renderer]) -> None:
+    while renderers:
+        renderers.popitem()[1].close()
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -228,8 +233,8 @@ class InspectionEnv(gym.Env):
         self.part_mocap = np.array([m.body_mocapid[m.body(f"part{k}").id] for k in range(N_PARTS)])
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
-        self._renderer: mujoco.Renderer | None = None
-        self._big_renderer: mujoco.Renderer | None = None
+        # One persistent renderer (GL context) for the observation size and one for any other size.
+        self._renderers: dict[int, mujoco.Renderer] = {}
         self._scene_opt = mujoco.MjvOption()
         # The downward wrist camera never sees the arm (checked in the tests), so the wrist view skips the robot's
         # meshes (group 0), a quarter of the render time; other views draw them.
@@ -426,29 +431,21 @@ class InspectionEnv(gym.Env):
         """array (size, size, 3) uint8: an RGB frame from ``camera`` (the wrist camera by default; it skips the
         robot's meshes unless ``with_robot``)."""
         n = size or self.config.image_size
-        if n == self.config.image_size:
-            if self._renderer is None:
-                self._renderer = mujoco.Renderer(self.model, n, n)
-            renderer = self._renderer
-        else:
-            if self._big_renderer is None or self._big_renderer.width != n:
-                if self._big_renderer is not None:
-                    self._big_renderer.close()
-                self._big_renderer = mujoco.Renderer(self.model, n, n)
-            renderer = self._big_renderer
+        renderer = self._renderers.get(n)
+        if renderer is None:
+            for other in [k for k in self._renderers if k != self.config.image_size]:
+                self._renderers.pop(other).close()
+            renderer = self._renderers[n] = mujoco.Renderer(self.model, n, n)
         opt = self._wrist_opt if camera == CAMERA and not with_robot else self._scene_opt
         renderer.update_scene(self.data, camera=camera, scene_option=opt)
         return renderer.render()  # a new array each call
 
     def render(self) -> np.ndarray:
-        """A 128 px frame of the whole scene from the overview camera (behind and above the robot)."""
+        """A 128 px frame of the table from the top-down overview camera."""
         return self.render_camera(128, camera=OVERVIEW)
 
     def close(self) -> None:
-        for r in (self._renderer, self._big_renderer):
-            if r is not None:
-                r.close()
-        self._renderer = self._big_renderer = None
+        _close_renderers(self._renderers)
 
     def __deepcopy__(self, memo):  # renderers hold GL contexts; copies get their own
         new = type(self)(copy.deepcopy(self.config), self.render_mode)
