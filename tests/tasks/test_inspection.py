@@ -149,6 +149,8 @@ def test_parts_count_only_in_order(env):
     assert obs["n_visited"][0] == 0  # over part 1 before part 0
     obs, _ = env.reset(seed=0, options={"parts_xy": LAYOUT, "start": np.append(LAYOUT[0], TABLE_Z + h)})
     assert obs["n_visited"][0] == 1
+    with pytest.raises(InvalidInputError, match="reachable box"):
+        env.reset(seed=0, options={"parts_xy": LAYOUT + np.array([0.5, 0.0])})
 
 
 @pytest.mark.parametrize("is_moving", [False, True])

@@ -280,7 +280,8 @@ class InspectionEnv(gym.Env):
         """array (3,): the camera (= grip site) position."""
         return self.data.site_xpos[self.site].copy()
 
-    def _draw_layout(self, rng: np.random.Generator) -> np.ndarray:
+    def draw_layout(self, rng: np.random.Generator) -> np.ndarray:
+        """array (4, 2): part centres drawn as reset draws them (uniform in the part region, separated)."""
         cfg = self.config
         r_max = 0.04 if cfg.moving else 0.0
         lo = np.array([PART_REGION[0][0], PART_REGION[1][0]]) + r_max
@@ -293,6 +294,8 @@ class InspectionEnv(gym.Env):
         raise InvalidInputError(
             f"no layout with min_separation={cfg.min_separation} fits the part region {PART_REGION}"
         )
+
+    _draw_layout = draw_layout  # the name the first experiment draft calls
 
     # -- IK -----------------------------------------------------------------------------------------------
     def solve_ik(self, target: np.ndarray, q0: np.ndarray, iters: int = 4, damping: float = 0.03) -> np.ndarray:
@@ -347,11 +350,17 @@ class InspectionEnv(gym.Env):
         cfg = self.config
         options = options or {}
         mujoco.mj_resetData(self.model, self.data)
-        self.centres = self._draw_layout(rng)
+        self.centres = self.draw_layout(rng)
         if "parts_xy" in options:
             c = np.asarray(options["parts_xy"], dtype=np.float64)
             if c.shape != (N_PARTS, 2) or not np.isfinite(c).all():
                 raise InvalidInputError(f"options['parts_xy'] must be finite (4, 2), got shape {c.shape}")
+            lo, hi = self.workspace[:2, 0], self.workspace[:2, 1]
+            if ((c < lo) | (c > hi)).any():
+                raise InvalidInputError(
+                    f"options['parts_xy'] {c.tolist()} leaves the reachable box x in {WORKSPACE[0]}, "
+                    f"y in {WORKSPACE[1]}"
+                )
             self.centres = c
         if cfg.moving:
             self.radii = rng.uniform(0.025, 0.04, N_PARTS)
