@@ -156,7 +156,7 @@ class LatentStateMaps:
             for i, zi in zip(todo, z):
                 self._cache[keys[i]] = zi
         if not keys:
-            return np.zeros((0, 0))
+            return self.encoder.encode(images)  # (0, d)
         return np.stack([self._cache[k] for k in keys])
 
     def node_state(self, obs: Observations) -> np.ndarray:
