@@ -1,8 +1,11 @@
 """The camera-observed inspection task: spaces, determinism, the IK, the images, the expert and Table 10's metric."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.tasks.inspection import (
@@ -70,6 +73,12 @@ def test_registered_spaces_and_observation_types():
         InspectionConfig(image_size=8)
     with pytest.raises(InvalidInputError, match="unknown InspectionConfig"):
         InspectionEnv(speed=1)
+
+
+def test_gymnasium_s_env_checker_passes(moving):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # its warnings (unbounded boxes, dtype mismatches...) fail the test
+        check_env(moving, skip_render_check=True)
 
 
 def test_reset_is_deterministic_and_seeds_differ(env):

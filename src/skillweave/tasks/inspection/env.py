@@ -244,16 +244,21 @@ class InspectionEnv(gym.Env):
         self._wrist_opt.sitegroup[:] = 0
         self._scene_opt.sitegroup[:] = 0
         n = cfg.image_size
+        self.workspace = np.array(WORKSPACE, dtype=np.float64)  # (3, 2) low, high per axis
+        # bounds: the camera tracks a target inside the workspace box to millimetres; parts lie in its x-y
+        # box (checked at reset) plus their circles' radii, on the table top (z = TABLE_Z)
+        margin = 0.05
+        part_low = np.tile(np.append(self.workspace[:2, 0] - margin, TABLE_Z - 0.01), (N_PARTS, 1))
+        part_high = np.tile(np.append(self.workspace[:2, 1] + margin, TABLE_Z + 0.01), (N_PARTS, 1))
         spaces: dict[str, gym.Space] = {
-            "eef_pos": gym.spaces.Box(-np.inf, np.inf, (3,), np.float64),
+            "eef_pos": gym.spaces.Box(self.workspace[:, 0] - margin, self.workspace[:, 1] + margin, (3,), np.float64),
             "n_visited": gym.spaces.Box(0.0, float(N_PARTS), (1,), np.float64),
-            "parts": gym.spaces.Box(-np.inf, np.inf, (N_PARTS, 3), np.float64),
+            "parts": gym.spaces.Box(part_low, part_high, (N_PARTS, 3), np.float64),
         }
         if cfg.render:
             spaces["image"] = gym.spaces.Box(0, 255, (n, n, 3), np.uint8)
         self.observation_space = gym.spaces.Dict(spaces)
         self.action_space = gym.spaces.Box(-cfg.max_step, cfg.max_step, (3,), np.float64)
-        self.workspace = np.array(WORKSPACE, dtype=np.float64)  # (3, 2) low, high per axis
         # the layout and motion of one episode (set by reset)
         self.centres = np.zeros((N_PARTS, 2))
         self.radii = np.zeros(N_PARTS)
