@@ -41,6 +41,8 @@ class ImageEncoder(Protocol):
 class LatentMapsConfig:
     """Args:
     image_key: observation key of the camera image (T, H, W, 3) uint8.
+    proprio_key: observation key of proprioception appended to the policy input (None: the latent alone),
+        divided by ``proprio_scale`` (so the kernel's lengthscale ℓ spans ℓ·proprio_scale of it).
     context_key: observation key appended to the policy input as a discrete context (None: none).
     initial_epochs: epochs of the first fit (thesis 100).
     finetune_epochs: epochs of each fine-tune.
@@ -51,6 +53,8 @@ class LatentMapsConfig:
     """
 
     image_key: str = "image"
+    proprio_key: str | None = None
+    proprio_scale: float = 0.1
     context_key: str | None = "n_visited"
     initial_epochs: int = 100
     finetune_epochs: int = 1
@@ -164,13 +168,14 @@ class LatentStateMaps:
         return self.latents(self._images(obs))
 
     def policy_input(self, obs: Observations) -> np.ndarray:
-        """z / scale, then the context column if configured: (T, d [+ 1])."""
-        z = self.latents(self._images(obs)) / self.scale
-        key = self.config.context_key
-        if key is None:
-            return z
-        ctx = np.asarray(obs[key], dtype=np.float64).reshape(len(z), -1)
-        return np.hstack([z, ctx])
+        """[z / scale, proprioception / proprio_scale, context], the last two if configured: (T, d_in)."""
+        cols = [self.latents(self._images(obs)) / self.scale]
+        cfg = self.config
+        if cfg.proprio_key is not None:
+            cols.append(np.asarray(obs[cfg.proprio_key], np.float64).reshape(len(cols[0]), -1) / cfg.proprio_scale)
+        if cfg.context_key is not None:
+            cols.append(np.asarray(obs[cfg.context_key], dtype=np.float64).reshape(len(cols[0]), -1))
+        return np.hstack(cols)
 
     def refit(self, demos: Sequence[Demonstration]) -> bool:
         """Fit (first call) or fine-tune the encoder on the demonstrations' frames; rescale; refit dynamics."""
