@@ -44,7 +44,8 @@ def test_dict_observation_lfii_refits_the_latent_and_rebuilds_nodes():
             return env.reset(seed=seed, options={"parts_xy": layout})
 
     vae = ImageVAE(ImageVAEConfig(widths=(4, 8, 16, 32), latent_dim=12, batch_size=16))
-    maps = LatentStateMaps(vae, LatentMapsConfig(initial_epochs=1, finetune_frames=20), dynamics=LatentDynamics())
+    maps = LatentStateMaps(vae, LatentMapsConfig(initial_epochs=1, finetune_frames=20, proprio_key="eef_pos"),
+                           dynamics=LatentDynamics())
     step = env.config.max_step
     cfg = LfiiConfig(
         strategy=Strategy.CONDITIONAL_LFII, n_initial=2, n_demos=3, max_steps=14,
@@ -65,7 +66,8 @@ def test_dict_observation_lfii_refits_the_latent_and_rebuilds_nodes():
     first = res.nodes.nodes[0]
     assert np.min(np.linalg.norm(z0 - first.points[0], axis=1)) < 1e-9
     x, _ = training_set(res.demos, maps.state_maps())
-    assert x.shape == (sum(len(e) for e in res.demos) - int(d.intervened.sum()), 13)  # latent + n_visited
+    assert x.shape == (sum(len(e) for e in res.demos) - int(d.intervened.sum()), 16)  # latent, eef, n_visited
+    np.testing.assert_allclose(x[:3, 12:15], res.demos[0].observations["eef_pos"][:3] / 0.1)
     assert res.policy.n_train == x.shape[0] and maps.dynamics is not None and maps.dynamics.fitted
 
 

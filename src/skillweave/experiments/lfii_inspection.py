@@ -47,9 +47,9 @@ def _lfii() -> LfiiConfig:
     step = InspectionConfig().max_step
     return LfiiConfig(
         n_initial=2, n_demos=22, max_steps=InspectionConfig().max_steps,
-        intervention=InterventionConfig(window=5, threshold=0.05, magnitude=0.06, gain=0.3, max_action_norm=step),
-        # input (z / median latent distance, n_visited): RBF on the latent × δ on the parts inspected so far
-        policy=GPPolicyConfig(lengthscale=0.5, signal_var=step**2, noise_var=(0.1 * step) ** 2, context_dims=1,
+        intervention=InterventionConfig(window=5, threshold=0.05, magnitude=0.03, gain=0.3, max_action_norm=step),
+        # input (z / median latent distance, eef / 0.1 m, n_visited): RBF on both × δ on the parts inspected so far
+        policy=GPPolicyConfig(lengthscale=1.0, signal_var=step**2, noise_var=(0.1 * step) ** 2, context_dims=1,
                               max_action_norm=step),
         nodes=NodeConfig(stride=3),
     )
@@ -74,7 +74,7 @@ class Config:
     variants: tuple[str, ...] = VARIANTS
     lfii: LfiiConfig = field(default_factory=_lfii)
     vae: ImageVAEConfig = field(default_factory=ImageVAEConfig)
-    maps: LatentMapsConfig = field(default_factory=lambda: LatentMapsConfig(finetune_frames=360))
+    maps: LatentMapsConfig = field(default_factory=lambda: LatentMapsConfig(finetune_frames=360, proprio_key="eef_pos"))
     rollouts: int = 10
     rollout_steps: int = 150
     push_probability: float = 0.1

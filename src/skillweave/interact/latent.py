@@ -70,11 +70,14 @@ class LatentDynamicsConfig:
     Args:
         action_scale: divides the action (its step size makes an action change as "far" as a typical frame
             change).
+        signal_var: prior variance of Δz / scale (one step moves the latent a small part of the typical
+            distance between frames; a unit prior lets the posterior mean swing far between training points).
         noise_var: observation noise of Δz / scale.
         max_points: training points kept.
     """
 
     action_scale: float = 0.02
+    signal_var: float = 0.01
     noise_var: float = 1e-3
     max_points: int = 1500
 
@@ -100,7 +103,7 @@ class LatentDynamics:
             raise InvalidInputError(f"LatentDynamics.fit needs n >= 1 aligned transitions, got {len(z)}, {len(a)}, "
                                     f"{len(z_next)}")
         self.scale = float(scale)
-        gp_cfg = GPPolicyConfig(lengthscale=1.0, signal_var=1.0, noise_var=self.config.noise_var,
+        gp_cfg = GPPolicyConfig(lengthscale=1.0, signal_var=self.config.signal_var, noise_var=self.config.noise_var,
                                 max_points=self.config.max_points, max_action_norm=None)
         self._gp = GPPolicy(gp_cfg).fit(self._inputs(z, a), (np.asarray(z_next) - np.asarray(z)) / self.scale)
         return self
