@@ -26,8 +26,9 @@ import torch
 
 from skillweave.compose import Composer, ComposerConfig, plot_trace
 from skillweave.core.results import SeedSplit, seed_ranges, write_results
-from skillweave.dynamics import VAE, MLPDynamics, VAEStateEncoder
+from skillweave.dynamics import MLPDynamics
 from skillweave.dynamics.inspect import plot_predictions
+from skillweave.representation import VAE, VAEStateEncoder
 from skillweave.scoring import GoalScoreEstimator, spearman
 from skillweave.scoring.inspect import gse_metrics, plot_gse_traces
 from skillweave.scoring.oracle import ProgressOracle

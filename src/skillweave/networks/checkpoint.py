@@ -248,7 +248,7 @@ BUILTIN_KINDS: dict[str, str] = {
     "MLPDynamics": "skillweave.dynamics.mlp:MLPDynamics",
     "MLPOutcomeModel": "skillweave.dynamics.outcome:MLPOutcomeModel",
     "RetrievalModel": "skillweave.dynamics.retrieval:RetrievalModel",
-    "VAE": "skillweave.dynamics.vae:VAE",
+    "VAE": "skillweave.representation.vae:VAE",
 }
 
 

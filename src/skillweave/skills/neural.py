@@ -42,6 +42,7 @@ from skillweave.networks.checkpoint import (
 )
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit
 from skillweave.networks.training import TrainReport, train_with
+from skillweave.representation.losses import gaussian_kl, reparameterize
 
 
 @dataclass
@@ -172,10 +173,10 @@ class NeuralPolicy(Checkpointable, kind="NeuralPolicy"):
 
         def losses(rows: torch.Tensor, sample: bool) -> torch.Tensor:
             mu, logvar = net.encode(x[rows])
-            z = mu + torch.randn_like(mu) * (0.5 * logvar).exp() if sample else mu
+            z = reparameterize(mu, logvar) if sample else mu
             bc = mdn_nll(net.policy(z, None if st is None else st[rows]), a[rows])
             rec = ((net.decoder(z) - target_img[rows]) ** 2).flatten(1).mean(1) * (0.5 / cfg.recon_sigma**2)
-            kl = -0.5 * (1 + logvar - mu**2 - logvar.exp()).mean(1)
+            kl = gaussian_kl(mu, logvar).mean(1)
             return (bc + cfg.vae_weight * (rec + cfg.beta * kl)).mean()
 
         val_fn = (lambda: float(losses(val, False))) if n_val else None

@@ -25,6 +25,7 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData, load_state_strict
+from skillweave.representation.losses import gaussian_kl, reparameterize
 from skillweave.specify.bezier import bezier_path, fit_control_points
 
 VARIANTS = ("full", "ae", "classifier")
@@ -482,11 +483,11 @@ class SpecificationModel(Checkpointable, kind="SpecificationModel"):
                 r = slice(0, cfg.recon_batch)
                 z_rec = mu[r]
                 if cfg.beta > 0:
-                    z_rec = z_rec + torch.randn(z_rec.shape, generator=gen) * (0.5 * logvar[r]).exp()
+                    z_rec = reparameterize(z_rec, logvar[r], gen)
                 rec = ((self.net.decode(z_rec) - x[r]) ** 2).mean()
                 loss = loss + cfg.alpha * rec
             if cfg.beta > 0:
-                kl = (-0.5 * (1 + logvar - mu**2 - logvar.exp()).sum(-1)).mean()
+                kl = gaussian_kl(mu, logvar).sum(-1).mean()
                 loss = loss + cfg.beta * kl
             if len(rows):
                 # C sees the posterior mean: the sampled z_I drowned the validity signal in our tests

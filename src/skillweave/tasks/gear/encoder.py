@@ -1,6 +1,6 @@
 """The gear assembly's planning state: [z_head, z_wrist, z_insert], all continuous.
 
-z_head and z_wrist are two whole-task VAE latents (``dynamics.vae``) of the head and wrist cameras;
+z_head and z_wrist are two whole-task VAE latents (``representation.vae``) of the head and wrist cameras;
 z_insert is the CNN insert policy's own VAE latent of the wrist image (thesis §3.4.2: the GSE "operates on
 the latent space of the particular policy"); it resolves the last millimetres of the insertion, which the
 whole-task VAEs blur (their GSE saturates before the gear is seated). The two per-camera goal scorers read

@@ -70,7 +70,7 @@ def load_models(paths: Mapping[str, Path], horizon: int, heads: Sequence[str] = 
     from skillweave.dynamics.activations import load_activation_log
     from skillweave.dynamics.initiation import InitiationData, InitiationModel
     from skillweave.dynamics.retrieval import RetrievalModel
-    from skillweave.dynamics.vae import VAE
+    from skillweave.representation.vae import VAE
     from skillweave.scoring.adapters import ViewEnsembleScorer
     from skillweave.scoring.gse import GoalScoreEstimator
     from skillweave.skills.dmp import DMPModel
@@ -100,7 +100,7 @@ def load_models(paths: Mapping[str, Path], horizon: int, heads: Sequence[str] = 
 # -- training ---------------------------------------------------------------------------------------------
 def fit_vae(images: np.ndarray, latent_dim: int, epochs: int, seed: int) -> Any:
     """A VAE (β = 0.5) on camera frames (N, H, W, 3)."""
-    from skillweave.dynamics.vae import VAE, VAEConfig
+    from skillweave.representation.vae import VAE, VAEConfig
 
     vae = VAE(VAEConfig(latent_dim=latent_dim, epochs=epochs, beta=0.5, seed=seed))
     vae.fit(images)

@@ -18,7 +18,8 @@ from skillweave.compose import ComposerConfig
 from skillweave.core.episode import Episode
 from skillweave.core.skill import Skill
 from skillweave.data import save_episodes
-from skillweave.dynamics import VAE, DynamicsTrainConfig, MLPDynamics, VAEConfig
+from skillweave.dynamics import DynamicsTrainConfig, MLPDynamics
+from skillweave.representation import VAE, VAEConfig
 from skillweave.scoring import GoalScoreEstimator, GSEConfig
 from skillweave.skills.dmp import DMPConfig, DMPModel
 from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig
