@@ -1,6 +1,6 @@
 """Camera-observed tabletop inspection (thesis §5.4, Fig 34): a Franka Panda visits four parts of an assembly in order.
 
-The scene is the gear-assembly scene of :mod:`skillweave.envs.gear_assembly` (robosuite's Panda, gripper and
+The scene is the gear-assembly scene of :mod:`skillweave.tasks.gear.env` (robosuite's Panda, gripper and
 table, position servos with gravity compensation, simulated and rendered with plain ``mujoco``) with the gear and
 its fixture taken out and four parts put on the table: a red base plate, a green gear, a blue peg and a purple
 small gear (distinct colours and outlines, so the wrist camera's image tells them apart). The wrist camera sits
@@ -44,7 +44,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 
 from skillweave.core.validation import InvalidInputError
-from skillweave.envs.gear_assembly import HOME_Q, N_JOINTS, TABLE_Z, _look_at, _ring, scene_xml
+from skillweave.tasks.gear.env import HOME_Q, N_JOINTS, TABLE_Z, _look_at, _ring, scene_xml
 
 PART_NAMES = ("red base", "green gear", "blue peg", "purple small gear")
 N_PARTS = len(PART_NAMES)
