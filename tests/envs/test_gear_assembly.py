@@ -6,8 +6,9 @@ from gymnasium.utils.env_checker import check_env
 import skillweave.envs  # noqa: F401  (registers the ids)
 from skillweave.core.episode import STATE
 from skillweave.core.validation import InvalidInputError
+from skillweave.skills.plan import join_segments
 from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
-from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig, plan_subtask, segments_to_actions
+from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig, plan_subtask
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +61,7 @@ def test_grasp_offset_comes_from_contact_not_a_constant(env):
     offsets = []
     for gx in (-0.012, 0.010):
         obs, _ = env.reset(seed=0, options={"gear_xy": [-0.02 + gx, -0.16 + 0.008]})
-        for a in segments_to_actions(plan_subtask(kin, "pick", obs, cfg, use_planner=False)):
+        for a in join_segments(plan_subtask(kin, "pick", obs, cfg, use_planner=False)):
             obs, *_ = env.step(a)
         assert env.gear_in_hand()
         offsets.append(env.grasp_offset())

@@ -9,7 +9,7 @@ from skillweave.compose import Composer, ComposerConfig
 from skillweave.experiments.gear_assembly import make_config, model_paths
 from skillweave.tasks.gear.env import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
 from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig
-from skillweave.tasks.gear.library import MPSkill
+from skillweave.tasks.gear.library import mp_skill
 from skillweave.tasks.gear.metrics import holding, seated
 
 
@@ -66,9 +66,9 @@ def test_dropped_gear_mid_move_reselects_pick_up():
     env = GearAssemblyEnv(GearAssemblyConfig(render=False))
     kin, cfg = GearKinematics(), GearSkillConfig()
     skills = [
-        MPSkill("MP_pick", "pick", kin, cfg, dynamics=_Towards([1, 0.13, 0.3, 0])),
-        MPSkill("MP_move", "move", kin, cfg, dynamics=_Towards([1, 0.06, 0.0, 0])),
-        MPSkill("MP_insert", "insert", kin, cfg, dynamics=_Towards([1, 0.0, 0.0, 1])),
+        mp_skill("MP_pick", "pick", kin, cfg, dynamics=_Towards([1, 0.13, 0.3, 0])),
+        mp_skill("MP_move", "move", kin, cfg, dynamics=_Towards([1, 0.06, 0.0, 0])),
+        mp_skill("MP_insert", "insert", kin, cfg, dynamics=_Towards([1, 0.0, 0.0, 1])),
     ]
     composer = Composer(skills, _Progress(), _Features(),
                         ComposerConfig(horizon=10, n_samples=2, max_activations=3, no_applicable="stop"))

@@ -16,12 +16,12 @@ SCRIPT = """
 import sys, numpy as np
 from skillweave.tasks.gear.training import TrainingConfig, _demo_cell, world
 from skillweave.compose.composer import run_activation
-from skillweave.tasks.gear.library import MPSkill
+from skillweave.tasks.gear.library import mp_skill
 cfg = TrainingConfig(image_size=32, demo_hold_steps=2)
 d = _demo_cell(1003, cfg)
 env, kin, scfg = world(cfg)
 obs, _ = env.reset(seed=7)
-sk = MPSkill("MP_pick", "pick", kin, scfg)
+sk = mp_skill("MP_pick", "pick", kin, scfg)
 obs, *_ = run_activation(sk, env, obs, np.random.default_rng(7), 300)
 np.savez(sys.argv[1], **{k.replace(".", "_"): v for k, v in d.features.items()},
          plan=sk.plan, state=obs["observation.state"], status=np.array(sk.result().status.value))

@@ -7,12 +7,12 @@ from skillweave.tasks.gear.demonstrator import mp_reference
 from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
 from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig
 from skillweave.tasks.gear.library import (
-    DMPGearSkill,
-    MPSkill,
     cartesian_labels,
     cartesian_to_env,
     delta_to_env,
+    dmp_skill,
     initiation,
+    mp_skill,
 )
 from skillweave.tasks.gear.metrics import subtask_success
 
@@ -35,11 +35,11 @@ def test_mp_pick_then_move(world):
     env, kin, cfg = world
     obs, _ = env.reset(seed=2)
     rng = np.random.default_rng(0)
-    pick = MPSkill("MP_pick", "pick", kin, cfg)
+    pick = mp_skill("MP_pick", "pick", kin, cfg)
     obs, *_ = run_activation(pick, env, obs, rng, 300)
     assert pick.result().status.value == "success" and subtask_success("pick", obs)
     assert initiation("move", cfg)(obs) and not initiation("pick", cfg)(obs)
-    move = MPSkill("MP_move", "move", kin, cfg)
+    move = mp_skill("MP_move", "move", kin, cfg)
     obs, *_ = run_activation(move, env, obs, rng, 300)
     assert subtask_success("move", obs) and initiation("insert", cfg)(obs)
 
@@ -53,7 +53,7 @@ def test_dmp_pick_learned_from_mp(world):
     T = int(np.median([len(r) for r in refs]))
     dmp = DMPModel(7, DMPConfig(execution_time=(T - 1) * 0.05, dt=0.05, n_weights_per_dim=15)).fit(refs)
     obs, _ = env.reset(seed=7)
-    sk = DMPGearSkill("DMP_pick", "pick", kin, cfg, dmp)
+    sk = dmp_skill("DMP_pick", "pick", kin, cfg, dmp)
     obs, *_ = run_activation(sk, env, obs, np.random.default_rng(0), 300)
     assert subtask_success("pick", obs)
 
@@ -89,10 +89,10 @@ def test_open_loop_insert_needs_a_centred_grasp_and_the_expert_corrects(world):
     for kind in ("mp", "expert"):
         obs, _ = env.reset(seed=6)
         for task in ("pick", "move"):
-            obs, *_ = run_activation(MPSkill(task, task, kin, cfg), env, obs, rng, 300)
+            obs, *_ = run_activation(mp_skill(task, task, kin, cfg), env, obs, rng, 300)
         assert abs(env.grasp_offset()[0]) > 0.004
         if kind == "mp":
-            sk = MPSkill("MP_insert", "insert", kin, cfg)
+            sk = mp_skill("MP_insert", "insert", kin, cfg)
             obs, *_ = run_activation(sk, env, obs, rng, 300)
             assert not env.inserted() and "guarded move stopped" in sk.result().message
         else:

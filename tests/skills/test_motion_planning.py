@@ -6,7 +6,7 @@ import pytest
 from skillweave.skills.motion_planning import JointSpacePlanner, PlannerConfig, PlanningFailure, densify, string_pull
 from skillweave.tasks.gear.env import HOME_Q, TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
 from skillweave.tasks.gear.kinematics import R_DOWN, GearKinematics, GearSkillConfig
-from skillweave.tasks.gear.library import MPSkill
+from skillweave.tasks.gear.library import mp_skill
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_mp_skill_records_a_planning_failure(setup):
     state = obs["observation.state"].copy()
     state[0] = 0.5  # the pre-grasp (joint 1 < 0) lies across the wall
     obs["observation.state"] = state
-    sk = MPSkill("MP_pick", "pick", kin, GearSkillConfig())
+    sk = mp_skill("MP_pick", "pick", kin, GearSkillConfig())
     sk.on_selected(obs, np.random.default_rng(0))
     res = sk.result()
     assert res.status.value == "failure" and "planning failed" in res.message

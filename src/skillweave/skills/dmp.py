@@ -3,7 +3,9 @@
 The DMP is fitted from demonstration trajectories (each (T_i, n_dims), resampled to the DMP's time grid;
 forcing-term weights are averaged over demonstrations). On selection it is configured with a start
 (default: the current state) and a goal (fixed or a function of the shared state) and plays its
-open-loop trajectory, one waypoint per control tick.
+open-loop trajectory, one waypoint per control tick. A :class:`Route` instead puts the DMP's motion
+inside a longer plan: command columns held along it (e.g. a gripper command) and waypoints after it
+(e.g. the contact moves that follow a DMP's approach).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from movement_primitives.dmp import DMP
 from skillweave.core.interfaces import Dynamics
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData
-from skillweave.skills.plan import PlanPlayingSkill
+from skillweave.skills.plan import Guard, PlanPlayingSkill, join_segments
 
 
 @dataclass
@@ -125,6 +127,21 @@ class DMPModel(Checkpointable, kind="DMPModel"):
         return m
 
 
+@dataclass(frozen=True)
+class Route:
+    """Where a DMP's motion goes and what a plan adds around it.
+
+    Args:
+        goal: the DMP's goal, (n_dims,).
+        command: held constant along the DMP's waypoints as extra plan columns (scalar or (m,)); None: none.
+        then: waypoints played after the DMP's motion, (K, n_dims + m); None: none.
+    """
+
+    goal: np.ndarray
+    command: Any = None
+    then: np.ndarray | None = None
+
+
 class DMPSkill(PlanPlayingSkill):
     """Skill that plays a DMP from the current state to a goal.
 
@@ -142,6 +159,10 @@ class DMPSkill(PlanPlayingSkill):
         can_start: I_ω predicate on the shared state; default always.
         dynamics: D_ω over the composer's planning state.
         low / high: bounds of S_ω (and of target actions).
+        route: ``route(shared_state) -> Route`` instead of ``goal``: the goal together with the command
+            columns and the waypoints that follow the DMP's motion (``action="target"`` only).
+        action_space: A_ω when the plan has command columns; default: S_ω's box (target) or unbounded (delta).
+        hold / guards: see :class:`~skillweave.skills.plan.PlanPlayingSkill`.
     """
 
     def __init__(
@@ -157,14 +178,23 @@ class DMPSkill(PlanPlayingSkill):
         dynamics: Dynamics | None = None,
         low: float = -np.inf,
         high: float = np.inf,
+        *,
+        route: Callable[[Any], Route] | None = None,
+        action_space: gym.spaces.Box | None = None,
+        hold: Callable[[Any], np.ndarray] | None = None,
+        guards: Sequence[Guard] = (),
     ) -> None:
         if action not in ("target", "delta"):
             raise InvalidInputError(f"DMPSkill action must be 'target' or 'delta', got {action!r}")
+        if route is not None and (goal is not None or action != "target"):
+            raise InvalidInputError(f"DMPSkill {name!r}: a route replaces the goal and needs action='target'")
         n = model.n_dims
         space = gym.spaces.Box(low, high, (n,), np.float64)
-        act_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64) if action == "delta" else space
-        super().__init__(name, space, act_space, state_key, dims, to_env, can_start, dynamics)
-        self.model, self.goal, self.action_mode = model, goal, action
+        if action_space is None:
+            action_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float64) if action == "delta" else space
+        super().__init__(name, space, action_space, state_key, dims, to_env, can_start, dynamics,
+                         hold=hold, guards=guards)
+        self.model, self.goal, self.action_mode, self.route = model, goal, action, route
 
     def goal_for(self, shared_state: Any) -> np.ndarray:
         """The goal used when the skill starts in ``shared_state``."""
@@ -175,7 +205,13 @@ class DMPSkill(PlanPlayingSkill):
         return np.asarray(self.goal, dtype=np.float64)
 
     def make_plan(self, start: np.ndarray, shared_state: Any) -> np.ndarray:
-        return self.model.rollout(start, self.goal_for(shared_state))[1:]
+        if self.route is None:
+            return self.model.rollout(start, self.goal_for(shared_state))[1:]
+        r = self.route(shared_state)
+        plan = self.model.rollout(start, np.asarray(r.goal, dtype=np.float64))[1:]
+        if r.command is not None:
+            plan = join_segments([(plan, r.command)])
+        return plan if r.then is None else np.concatenate([plan, np.asarray(r.then, dtype=np.float64)])
 
     def act(self, observation: np.ndarray) -> np.ndarray:
         target = self.next_waypoint()

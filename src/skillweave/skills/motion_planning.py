@@ -25,10 +25,7 @@ import mujoco
 import numpy as np
 
 from skillweave.core.validation import InvalidInputError
-
-
-class PlanningFailure(RuntimeError):
-    """No collision-free path (or no IK solution) was found within the budget."""
+from skillweave.skills.plan import PlanningFailure
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 
 from skillweave.compose.composer import run_activation
 from skillweave.core.episode import STATE, Episode
-from skillweave.skills.motion_planning import PlanningFailure
+from skillweave.skills.plan import PlanningFailure, join_segments
 from skillweave.tasks.gear.encoder import HEAD, WRIST
 from skillweave.tasks.gear.kinematics import (
     SUBTASKS,
@@ -28,9 +28,8 @@ from skillweave.tasks.gear.kinematics import (
     GearSkillConfig,
     insert_pos,
     plan_subtask,
-    segments_to_actions,
 )
-from skillweave.tasks.gear.library import DELTA, MPSkill
+from skillweave.tasks.gear.library import DELTA, mp_skill
 from skillweave.tasks.gear.metrics import seated
 
 PHASES = ("pick", "move", "insert", "seated")
@@ -95,7 +94,7 @@ def demonstrate(env: Any, kin: GearKinematics, cfg: GearSkillConfig, seed: int, 
     ok = True
     try:
         for task in ("pick", "move"):
-            acts = segments_to_actions(plan_subtask(kin, task, obs, cfg, use_planner=False))
+            acts = join_segments(plan_subtask(kin, task, obs, cfg, use_planner=False))
             acts[:, :7] += rng.normal(0, jitter, (len(acts), 7))
             for a in acts:
                 frames.add(obs, a, task)
@@ -151,6 +150,6 @@ def mp_references(env: Any, kin: GearKinematics, cfg: GearSkillConfig, seed: int
             out[task] = mp_reference(kin, task, obs, cfg)
         except Exception:
             return out
-        sk = MPSkill(f"mp_{task}", task, kin, cfg)
+        sk = mp_skill(f"mp_{task}", task, kin, cfg)
         obs, *_ = run_activation(sk, env, obs, rng, 300)
     return out

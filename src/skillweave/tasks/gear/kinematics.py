@@ -8,7 +8,6 @@ the insert goes open-loop to the nominal pose computed from the peg pose and a c
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,7 +146,7 @@ def insert_pos(obs: dict[str, np.ndarray], cfg: GearSkillConfig) -> np.ndarray:
     return np.array([p[0], p[1], p[2] - PEG_TOP_ABOVE_PLATE + GRASP_DZ + 0.002])
 
 
-Segment = tuple[np.ndarray, float]  # (waypoints (K, 7), gripper command)
+Segment = tuple[np.ndarray, float]  # (waypoints (K, 7), gripper command): skills.plan.join_segments plays them
 
 
 def cartesian_line(kin: GearKinematics, q_start: np.ndarray, p_end: np.ndarray, step: float) -> np.ndarray:
@@ -195,8 +194,3 @@ def plan_subtask(kin: GearKinematics, task: str, obs: dict[str, np.ndarray], cfg
         down = cartesian_line(kin, q, insert_pos(obs, cfg), cfg.cartesian_step / 4)
         return [(down, 1.0), (np.repeat(down[-1][None], cfg.settle_steps, 0), 1.0)]
     raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
-
-
-def segments_to_actions(segs: Sequence[Segment]) -> np.ndarray:
-    """array, shape (K, 8): joint targets + gripper of concatenated segments."""
-    return np.concatenate([np.column_stack([w, np.full(len(w), g)]) for w, g in segs])

@@ -6,8 +6,13 @@ peg pose estimates in the observation; the policies read only their own spaces (
 images + joints for the CNN skills).
 
 - MP: OMPL RRT-Connect in joint space for the free-space segments, straight joint-space segments for the
-  approach/descend, the gripper scheduled per segment (:mod:`skillweave.tasks.gear.kinematics`).
-- DMP: the same sub-tasks as DMPs (``movement_primitives``) imitating the MP joint trajectories.
+  approach/descend, the gripper scheduled per segment (:mod:`skillweave.tasks.gear.kinematics`), played by
+  the library's :class:`~skillweave.skills.plan.PlanPlayingSkill`.
+- DMP: the same sub-tasks as :class:`~skillweave.skills.dmp.DMPSkill` (``movement_primitives``) imitating
+  the MP joint trajectories, on a :class:`~skillweave.skills.dmp.Route` through MP's contact segments.
+
+Both get the same parts: the initiation set, a hold when planning fails, and the guards (a dropped gear,
+the insert's guarded move).
 - CNN: behaviour-cloned image policies (``skills.neural``) trained on the scripted demonstrations; their
   actions are Δ joint targets (``delta_to_env``) or Δ grip site (``cartesian_to_env``, via IK).
 
@@ -30,13 +35,13 @@ from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.shield import SafetyShield, ShieldConfig
 from skillweave.core.episode import STATE
 from skillweave.core.interfaces import Dynamics
-from skillweave.core.skill import Skill, SkillStatus
+from skillweave.core.skill import Skill
 from skillweave.core.validation import InvalidInputError
-from skillweave.skills.dmp import DMPConfig, DMPModel
-from skillweave.skills.motion_planning import PlanningFailure
+from skillweave.skills.dmp import DMPConfig, DMPModel, DMPSkill, Route
 from skillweave.skills.neural import NeuralPolicy, NeuralSkill
+from skillweave.skills.plan import Guard, PlanningFailure, PlanPlayingSkill, Stop, join_segments
 from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
-from skillweave.tasks.gear.kinematics import SUBTASKS, GearKinematics, GearSkillConfig, Segment, plan_subtask
+from skillweave.tasks.gear.kinematics import SUBTASKS, GearKinematics, GearSkillConfig, plan_subtask
 from skillweave.tasks.gear.metrics import finger_opening, gear_near_peg, holding, seated, subtask_success
 
 METHODS = ("MP", "DMP", "CNN")
@@ -101,108 +106,99 @@ def initiation(task: str, cfg: GearSkillConfig) -> Callable[[dict[str, np.ndarra
     raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
 
 
-def _state_space() -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, (16,), np.float32)
-
-
-def _env_action_space() -> gym.spaces.Box:
+def _joint_action_space() -> gym.spaces.Box:
     return gym.spaces.Box(-np.inf, np.inf, (8,), np.float64)
 
 
-class SegmentSkill(Skill):
-    """A skill that plays joint-space segments computed when it is selected (MP and DMP variants).
+JOINT_DIMS = tuple(range(7))  # S_ω of the MP and DMP skills: the arm joints in the joint state
 
-    S_ω is the joint state (16,); A_ω the joint targets + gripper (8,). A planning failure at selection
-    ends the activation with FAILURE (the skill then holds still for the one tick the composer runs).
-    Losing the gear while carrying it (move/insert) ends it with FAILURE too.
-    """
 
-    def __init__(self, name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig,
-                 dynamics: Dynamics | None = None) -> None:
-        if task not in SUBTASKS:
-            raise InvalidInputError(f"unknown sub-task {task!r}; use one of {SUBTASKS}")
-        super().__init__(name, _state_space(), _env_action_space(), dynamics)
-        self.task, self.kin, self.cfg = task, kin, cfg
-        self._can_start = initiation(task, cfg)
-        self.plan: np.ndarray = np.zeros((0, 8))
-        self._i = 0
+def _grip_now(obs: Mapping[str, np.ndarray]) -> float:
+    return 1.0 if finger_opening(obs) < 0.035 else -1.0
 
-    def make_segments(self, obs: dict[str, np.ndarray]) -> list[Segment]:
-        return plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=True)
 
-    def on_selected(self, shared_state: Any, rng: np.random.Generator) -> None:
-        super().on_selected(shared_state, rng)
-        self._i = 0
+def _hold(obs: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Where a skill whose planning failed holds: the current joints and gripper state."""
+    return np.concatenate([_joints(obs), [_grip_now(obs)]])
+
+
+class DropGuard(Guard):
+    """Move / insert: losing the gear while carrying it ends the activation with FAILURE, hand opening,
+    before the next command (the composer re-selects)."""
+
+    def __init__(self, cfg: GearSkillConfig) -> None:
+        self.cfg = cfg
+
+    def __call__(self, skill: PlanPlayingSkill, shared_state: Any) -> Stop | None:
+        if not holding(shared_state, self.cfg) and not seated(shared_state):
+            return Stop(np.concatenate([_joints(shared_state), [-1.0]]), "the gear was dropped")
+        return None
+
+
+class GuardedInsert(Guard):
+    """The insert is a guarded move: when the hand lags its command by more than ``guard_distance`` and has
+    stopped descending (the gear is blocked), it stops and holds instead of forcing the wrist."""
+
+    def __init__(self, kin: GearKinematics, cfg: GearSkillConfig) -> None:
+        self.kin, self.cfg = kin, cfg
         self._z: list[float] = []
-        q = np.asarray(shared_state[STATE][:7], dtype=np.float64)
-        try:
-            segs = self.make_segments(shared_state)
-        except PlanningFailure as e:
-            self.plan = np.concatenate([q, [self._grip_now(shared_state)]])[None]
-            self.finish(SkillStatus.FAILURE, f"planning failed: {e}")
-            return
-        self.plan = np.concatenate([np.column_stack([w, np.full(len(w), g)]) for w, g in segs])
 
-    @staticmethod
-    def _grip_now(obs: dict[str, np.ndarray]) -> float:
-        return 1.0 if finger_opening(obs) < 0.035 else -1.0
+    def reset(self, skill: PlanPlayingSkill, shared_state: Any) -> None:
+        self._z = []
 
-    def observe(self, shared_state: Any) -> np.ndarray:
-        return np.asarray(shared_state[STATE], dtype=np.float32)
-
-    def act(self, observation: np.ndarray) -> np.ndarray:
-        a = self.plan[min(self._i, len(self.plan) - 1)].copy()
-        self._i += 1
-        return a
-
-    def can_start(self, shared_state: Any) -> bool:
-        return bool(self._can_start(shared_state))
-
-    def step(self, shared_state: Any) -> Any:
-        q = np.asarray(shared_state[STATE][:7], np.float64)
-        # A lost gear ends move/insert as a failure before the next command (the composer re-selects).
-        if self.task in ("move", "insert") and not holding(shared_state, self.cfg) and not seated(shared_state):
-            self.finish(SkillStatus.FAILURE, "the gear was dropped")
-            return np.concatenate([q, [-1.0]])
-        # The insert is a guarded move: when the hand lags its command by more than guard_distance
-        # (the gear is blocked), it stops and holds instead of forcing the wrist.
-        if self.task == "insert" and 0 < self._i <= len(self.plan):
-            here = self.kin.grip_pos(q)
-            self._z.append(here[2])
-            lag = np.linalg.norm(self.kin.grip_pos(self.plan[self._i - 1, :7]) - here)
-            stalled = len(self._z) > 3 and self._z[-4] - self._z[-1] < 0.001
-            if lag > self.cfg.guard_distance and stalled:
-                self.finish(SkillStatus.FAILURE, f"guarded move stopped: blocked {lag * 1000:.1f} mm short")
-                return np.concatenate([q, [1.0]])
-        return super().step(shared_state)
-
-    def termination(self, shared_state: Any) -> float:
-        return 1.0 if self._i >= len(self.plan) else 0.0
+    def __call__(self, skill: PlanPlayingSkill, shared_state: Any) -> Stop | None:
+        i = skill.played
+        if not 0 < i <= len(skill.plan):
+            return None
+        q = _joints(shared_state)
+        here = self.kin.grip_pos(q)
+        self._z.append(here[2])
+        lag = np.linalg.norm(self.kin.grip_pos(skill.plan[i - 1, :7]) - here)
+        stalled = len(self._z) > 3 and self._z[-4] - self._z[-1] < 0.001
+        if lag > self.cfg.guard_distance and stalled:
+            return Stop(np.concatenate([q, [1.0]]), f"guarded move stopped: blocked {lag * 1000:.1f} mm short")
+        return None
 
 
-class MPSkill(SegmentSkill):
-    """Motion-planning variant (OMPL RRT-Connect for free space)."""
+def _segment_parts(task: str, kin: GearKinematics, cfg: GearSkillConfig) -> dict[str, Any]:
+    """What the MP and DMP variants of a sub-task share: I_ω, the hold after a planning failure, the guards."""
+    guards: list[Guard] = []
+    if task in ("move", "insert"):
+        guards.append(DropGuard(cfg))
+    if task == "insert":
+        guards.append(GuardedInsert(kin, cfg))
+    return {"can_start": initiation(task, cfg), "hold": _hold, "guards": guards}
 
 
-class DMPGearSkill(SegmentSkill):
-    """DMP variant: the sub-task's main joint-space motion from a DMP imitating MP trajectories.
+def mp_skill(name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig,
+             dynamics: Dynamics | None = None) -> PlanPlayingSkill:
+    """The motion-planning variant of a sub-task: OMPL RRT-Connect for the free-space segment, then the
+    straight contact segments, played as joint targets + gripper (8,). S_ω: the arm joints (7,). A planning
+    failure at selection ends the activation with FAILURE (holding still for the one tick the composer runs);
+    losing the gear ends move/insert with FAILURE; the insert is a guarded move."""
+    parts = _segment_parts(task, kin, cfg)
 
-    The DMP generalises the MP motion of the sub-task's first segment (approach / transfer / descend) to
-    the new start (current joints) and goal (the same IK configuration the MP skill would plan to); the
-    short contact segments that follow (descend, close, lift) are the same straight segments as MP's.
-    """
+    def planner(start: np.ndarray, obs: Any) -> np.ndarray:
+        return join_segments(plan_subtask(kin, task, obs, cfg, use_planner=True))
 
-    def __init__(self, name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig, model: DMPModel,
-                 dynamics: Dynamics | None = None) -> None:
-        super().__init__(name, task, kin, cfg, dynamics)
-        self.model = model
+    space = gym.spaces.Box(-np.inf, np.inf, (len(JOINT_DIMS),), np.float64)
+    return PlanPlayingSkill(name, space, _joint_action_space(), STATE, JOINT_DIMS, None, parts["can_start"],
+                            dynamics, planner=planner, hold=parts["hold"], guards=parts["guards"])
 
-    def make_segments(self, obs: dict[str, np.ndarray]) -> list[Segment]:
-        segs = plan_subtask(self.kin, self.task, obs, self.cfg, use_planner=False)
-        q = np.asarray(obs[STATE][:7], dtype=np.float64)
-        first, grip = segs[0]
-        traj = self.model.rollout(q, first[-1])[1:]
-        return [(traj, grip), *segs[1:]]
+
+def dmp_skill(name: str, task: str, kin: GearKinematics, cfg: GearSkillConfig, model: DMPModel,
+              dynamics: Dynamics | None = None) -> DMPSkill:
+    """The DMP variant of a sub-task: the DMP, imitating MP trajectories, generalises the sub-task's first
+    (free-space) motion to the current joints and the IK goal MP would plan to; the contact segments that
+    follow (descend, close, lift) are MP's straight segments. Failures and guards as :func:`mp_skill`."""
+    parts = _segment_parts(task, kin, cfg)
+
+    def route(obs: Any) -> Route:
+        (first, grip), *rest = plan_subtask(kin, task, obs, cfg, use_planner=False)
+        return Route(goal=first[-1], command=grip, then=join_segments(rest) if rest else None)
+
+    return DMPSkill(name, model, state_key=STATE, dims=JOINT_DIMS, can_start=parts["can_start"], dynamics=dynamics,
+                    route=route, action_space=_joint_action_space(), hold=parts["hold"], guards=parts["guards"])
 
 
 def cnn_termination(task: str, cfg: GearSkillConfig) -> Callable[[Any], float]:
@@ -287,8 +283,8 @@ def make_library(models: GearModels, env: GearAssemblyEnv, insert_head: str = "s
     shield = ShieldConfig(tuple(env.joint_low), tuple(env.joint_high), JOINT_SPEED, dt=1.0 / env.config.control_hz)
     lib: dict[str, Skill] = {}
     for t in SUBTASKS:
-        lib[f"MP_{t}"] = MPSkill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
-        lib[f"DMP_{t}"] = DMPGearSkill(f"DMP_{t}", t, kin, scfg, models.dmp[t], dynamics=dyn.get(f"DMP_{t}"))
+        lib[f"MP_{t}"] = mp_skill(f"MP_{t}", t, kin, scfg, dynamics=dyn.get(f"MP_{t}"))
+        lib[f"DMP_{t}"] = dmp_skill(f"DMP_{t}", t, kin, scfg, models.dmp[t], dynamics=dyn.get(f"DMP_{t}"))
         pol = models.cnn_heads.get(insert_head, models.cnn[t]) if t == "insert" else models.cnn[t]
         to_env, low, high = cnn_action(pol, kin)
         lib[f"CNN_{t}"] = NeuralSkill(f"CNN_{t}", pol, action_low=low, action_high=high, to_env=to_env,
