@@ -17,7 +17,6 @@ gravity compensation) and a gripper command in [-1, 1] (-1 open, +1 close). Cont
 
 from __future__ import annotations
 
-import copy
 import functools
 import os
 import xml.etree.ElementTree as ET
@@ -32,6 +31,7 @@ import mujoco
 
 from skillweave.core.episode import STATE, image_key
 from skillweave.core.validation import InvalidInputError
+from skillweave.envs.mujoco_env import CameraRig, MujocoEnv
 
 N_JOINTS = 7
 HOME_Q = np.array([0.0, 0.2, 0.0, -2.2, 0.0, 2.4, np.pi / 4])
@@ -230,7 +230,7 @@ def scene_xml() -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-class GearAssemblyEnv(gym.Env):
+class GearAssemblyEnv(MujocoEnv):
     """Gymnasium env ``skillweave/GearAssembly-v0``.
 
     Observation (a ``Dict``):
@@ -238,6 +238,8 @@ class GearAssemblyEnv(gym.Env):
         ``observation.images.head`` / ``observation.images.wrist``: uint8 (H, W, 3).
         ``gear_pose`` / ``peg_pose``: float32 (7,) position + wxyz quaternion (scripted experts, evaluation).
     Reward: 1 on success (gear seated on the peg), else 0. ``terminated`` on success.
+
+    Both camera frames of an observation come from one :class:`~skillweave.envs.mujoco_env.CameraRig` pass.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}  # noqa: RUF012 (Gymnasium's convention)
@@ -279,9 +281,14 @@ class GearAssemblyEnv(gym.Env):
             and m.geom_contype[g] + m.geom_conaffinity[g] > 0
         }
         self.static_geoms = {m.geom(n).id for n in ("table_collision", "plate", "peg", "peg_tip")}
-        # One renderer (GL context) per image size: a 128-px render() between 64-px observations reuses
-        # both contexts instead of closing one and creating the other each time.
-        self._renderers: dict[int, mujoco.Renderer] = {}
+        # contact → finger lookups: which geoms are the gear's, and which finger (0, 1) a geom belongs to
+        self._is_gear = np.zeros(m.ngeom, bool)
+        self._is_gear[list(self.gear_geoms)] = True
+        self._finger_of = np.full(m.ngeom + 1, -1)  # the extra entry: "no other geom"
+        self._finger_of[list(self.finger_geoms)] = 1
+        self._finger_of[list(self._finger1_geoms)] = 0
+        self.init_rendering()
+        self._rig: CameraRig | None = None  # the observation's cameras, made on the first rendered observation
         self._scene_opt = mujoco.MjvOption()
         self._scene_opt.geomgroup[:] = [1, 1, 1, 0, 0, 0]  # robot drawn from its collision meshes (group 0)
         self._scene_opt.sitegroup[:] = 0
@@ -318,16 +325,12 @@ class GearAssemblyEnv(gym.Env):
 
     def fingers_touching_gear(self) -> tuple[bool, bool]:
         """Whether finger 1 / finger 2 are in contact with the gear."""
-        d = self.data
-        touch = [False, False]
-        f1 = self._finger1_geoms
-        for c in d.contact[: d.ncon]:
-            pair = {c.geom1, c.geom2}
-            if pair & self.gear_geoms:
-                other = (pair - self.gear_geoms).pop() if len(pair - self.gear_geoms) else -1
-                if other in self.finger_geoms:
-                    touch[0 if other in f1 else 1] = True
-        return touch[0], touch[1]
+        c = self.data.contact
+        g1, g2 = c.geom1, c.geom2
+        a, b = self._is_gear[g1], self._is_gear[g2]
+        other = np.where(a & ~b, g2, np.where(b & ~a, g1, -1))  # the non-gear geom of a gear contact
+        finger = self._finger_of[other]
+        return bool((finger == 0).any()), bool((finger == 1).any())
 
     def gear_in_hand(self) -> bool:
         """Both fingers touch the gear and it is off the table."""
@@ -348,31 +351,22 @@ class GearAssemblyEnv(gym.Env):
         g = self.gear_pos()
         return bool(np.linalg.norm(g[:2] - self.peg_xy()) < radius and g[2] < TABLE_Z + height)
 
-    # -- snapshots (identical start states across methods) ---------------------------------------------------
-    def snapshot(self) -> dict[str, np.ndarray]:
-        """The full simulator state plus the fixture pose and the gripper command."""
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(self.model, spec))
-        mujoco.mj_getState(self.model, self.data, state, spec)
-        return {"physics": state, "fixture": self.model.body_pos[self.fixture_body].copy(),
+    # -- snapshots (identical start states across methods): MujocoEnv.snapshot / restore -------------------
+    def episode_state(self) -> dict[str, np.ndarray]:
+        """The fixture pose, the gripper command and the step count."""
+        return {"fixture": self.model.body_pos[self.fixture_body].copy(),
                 "gripper": np.array([self._gripper_cmd]), "steps": np.array([self._steps])}
 
-    def restore(self, snap: dict[str, np.ndarray]) -> dict[str, Any]:
-        """Restore a :meth:`snapshot`; returns the observation."""
+    def set_episode_state(self, snap: dict[str, np.ndarray]) -> None:
         self.model.body_pos[self.fixture_body] = snap["fixture"]
-        mujoco.mj_setState(self.model, self.data, snap["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
         self._gripper_cmd = float(snap["gripper"][0])
         self._steps = int(snap["steps"][0])
-        mujoco.mj_forward(self.model, self.data)
-        return self._obs()
 
     # -- Gymnasium API ---------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        options = self.begin_reset(seed, options)
         rng = self.np_random
         cfg = self.config
-        options = options or {}
-        mujoco.mj_resetData(self.model, self.data)
         peg = PEG_NOMINAL_XY + rng.uniform(-1, 1, 2) * np.asarray(cfg.peg_spread)
         gear = GEAR_NOMINAL_XY + rng.uniform(-1, 1, 2) * np.asarray(cfg.gear_spread)
         if "peg_xy" in options:
@@ -408,11 +402,11 @@ class GearAssemblyEnv(gym.Env):
         self._steps += 1
         success = self.inserted()
         truncated = self._steps >= self.config.max_steps
-        return self._obs(), float(success), success, truncated, self._info()
+        return self._obs(), float(success), success, truncated, self._info(success)
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self, success: bool | None = None) -> dict[str, Any]:
         return {
-            "success": self.inserted(),
+            "success": self.inserted() if success is None else success,
             "gear_in_hand": self.gear_in_hand(),
             "grasp_offset": self.grasp_offset(),
             "steps": self._steps,
@@ -428,17 +422,17 @@ class GearAssemblyEnv(gym.Env):
                 [d.site_xpos[self.peg_top_site], [1.0, 0.0, 0.0, 0.0]]
             ).astype(np.float32),
         }
-        if self.config.render:
-            for c in self.config.cameras:
-                obs[image_key(c)] = self.render_camera(c)
+        if self.config.render and self.config.cameras:
+            if self._rig is None:
+                self._rig = CameraRig(self.model, self.config.cameras, self.config.image_size, self._scene_opt)
+            for c, frame in zip(self.config.cameras, self._rig.render(self.data), strict=True):
+                obs[image_key(c)] = frame
         return obs
 
     def render_camera(self, camera: str, size: int | None = None) -> np.ndarray:
-        """array, shape (size, size, 3) uint8: an RGB frame from ``camera``."""
-        n = size or self.config.image_size
-        renderer = self._renderers.get(n)
-        if renderer is None:
-            renderer = self._renderers[n] = mujoco.Renderer(self.model, n, n)
+        """array, shape (size, size, 3) uint8: an RGB frame from ``camera`` (the same pixels an observation
+        of that size holds)."""
+        renderer = self.renderer(size or self.config.image_size)
         renderer.update_scene(self.data, camera=camera, scene_option=self._scene_opt)
         return renderer.render()  # a new array each call
 
@@ -446,11 +440,7 @@ class GearAssemblyEnv(gym.Env):
         return self.render_camera("head", 128)
 
     def close(self) -> None:
-        for renderer in self._renderers.values():
-            renderer.close()
-        self._renderers = {}
-
-    def __deepcopy__(self, memo):  # renderers hold GL contexts; copies get their own
-        new = type(self)(copy.deepcopy(self.config), self.render_mode)
-        new.restore(self.snapshot())
-        return new
+        super().close()
+        if self._rig is not None:
+            self._rig.close()
+            self._rig = None

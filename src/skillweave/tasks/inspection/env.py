@@ -44,6 +44,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 
 from skillweave.core.validation import InvalidInputError
+from skillweave.envs.mujoco_env import MujocoEnv
 from skillweave.tasks.gear.env import HOME_Q, N_JOINTS, TABLE_Z, _look_at, _ring, scene_xml
 
 PART_NAMES = ("red base", "green gear", "blue peg", "purple small gear")
@@ -179,11 +180,6 @@ def _compiled_model() -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(inspection_xml())
 
 
-def _close_renderers(renderers: dict[int, mujoco.Renderer]) -> None:
-    while renderers:
-        renderers.popitem()[1].close()
-
-
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.array([u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]])
 
@@ -193,7 +189,7 @@ def _rotation_error(r: np.ndarray, r_target: np.ndarray) -> np.ndarray:
     return 0.5 * (_cross(r[:, 0], r_target[:, 0]) + _cross(r[:, 1], r_target[:, 1]) + _cross(r[:, 2], r_target[:, 2]))
 
 
-class InspectionEnv(gym.Env):
+class InspectionEnv(MujocoEnv):
     """Gymnasium env ``skillweave/Inspection-v0``; see the module docstring for the task and the spaces.
 
     ``reset(seed=s)`` draws the layout (and the parts' motion) from ``s``; ``options={"parts_xy": (4, 2)}``
@@ -233,8 +229,7 @@ class InspectionEnv(gym.Env):
         self.part_mocap = np.array([m.body_mocapid[m.body(f"part{k}").id] for k in range(N_PARTS)])
         self._jacp = np.zeros((3, m.nv))
         self._jacr = np.zeros((3, m.nv))
-        # One persistent renderer (GL context) for the observation size and one for any other size.
-        self._renderers: dict[int, mujoco.Renderer] = {}
+        self.init_rendering()
         self._scene_opt = mujoco.MjvOption()
         # The downward wrist camera never sees the arm (checked in the tests), so the wrist view skips the robot's
         # meshes (group 0), a quarter of the render time; other views draw them.
@@ -327,34 +322,25 @@ class InspectionEnv(gym.Env):
             q = np.clip(q + dq, self.joint_low, self.joint_high)
         return q
 
-    # -- snapshots ----------------------------------------------------------------------------------------
-    def snapshot(self) -> dict[str, np.ndarray]:
-        """The simulator state plus the episode's layout, motion, IK target and progress."""
-        spec = mujoco.mjtState.mjSTATE_INTEGRATION
-        state = np.empty(mujoco.mj_stateSize(self.model, spec))
-        mujoco.mj_getState(self.model, self.data, state, spec)
-        return {"physics": state, "centres": self.centres.copy(), "radii": self.radii.copy(),
+    # -- snapshots: MujocoEnv.snapshot / restore -----------------------------------------------------------
+    def episode_state(self) -> dict[str, np.ndarray]:
+        """The episode's layout, motion, IK target and progress."""
+        return {"centres": self.centres.copy(), "radii": self.radii.copy(),
                 "omegas": self.omegas.copy(), "phases": self.phases.copy(), "target": self.target.copy(),
                 "r_target": self.r_target.copy(), "n_visited": np.array([self.n_visited]),
                 "steps": np.array([self._steps])}
 
-    def restore(self, snap: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-        """Restore a :meth:`snapshot`; returns the observation."""
-        mujoco.mj_setState(self.model, self.data, snap["physics"], mujoco.mjtState.mjSTATE_INTEGRATION)
+    def set_episode_state(self, snap: dict[str, np.ndarray]) -> None:
         for k in ("centres", "radii", "omegas", "phases", "target", "r_target"):
             setattr(self, k, np.array(snap[k], dtype=np.float64))
         self.n_visited = int(snap["n_visited"][0])
         self._steps = int(snap["steps"][0])
-        mujoco.mj_forward(self.model, self.data)
-        return self._obs()
 
     # -- Gymnasium API ------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
+        options = self.begin_reset(seed, options)
         rng = self.np_random
         cfg = self.config
-        options = options or {}
-        mujoco.mj_resetData(self.model, self.data)
         self.centres = self.draw_layout(rng)
         if "parts_xy" in options:
             c = np.asarray(options["parts_xy"], dtype=np.float64)
@@ -444,12 +430,7 @@ class InspectionEnv(gym.Env):
     def render_camera(self, size: int | None = None, camera: str = CAMERA, with_robot: bool = False) -> np.ndarray:
         """array (size, size, 3) uint8: an RGB frame from ``camera`` (the wrist camera by default; it skips the
         robot's meshes unless ``with_robot``)."""
-        n = size or self.config.image_size
-        renderer = self._renderers.get(n)
-        if renderer is None:
-            for other in [k for k in self._renderers if k != self.config.image_size]:
-                self._renderers.pop(other).close()
-            renderer = self._renderers[n] = mujoco.Renderer(self.model, n, n)
+        renderer = self.renderer(size or self.config.image_size)
         opt = self._wrist_opt if camera == CAMERA and not with_robot else self._scene_opt
         renderer.update_scene(self.data, camera=camera, scene_option=opt)
         return renderer.render()  # a new array each call
@@ -457,11 +438,3 @@ class InspectionEnv(gym.Env):
     def render(self) -> np.ndarray:
         """A 128 px frame of the table from the top-down overview camera."""
         return self.render_camera(128, camera=OVERVIEW)
-
-    def close(self) -> None:
-        _close_renderers(self._renderers)
-
-    def __deepcopy__(self, memo):  # renderers hold GL contexts; copies get their own
-        new = type(self)(copy.deepcopy(self.config), self.render_mode)
-        new.restore(self.snapshot())
-        return new
