@@ -7,7 +7,6 @@ import subprocess
 import sys
 import textwrap
 import tomllib
-from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
@@ -17,7 +16,8 @@ from skillweave.core.optional import MissingExtraError, require
 
 SRC = Path(skillweave.__file__).resolve().parents[1]
 PYPROJECT = SRC.parent / "pyproject.toml"
-OPTIONAL = ("ray", "gpytorch", "miniball", "qpsolvers", "pyarrow", "h5py", "imageio_ffmpeg", "fastapi", "playwright")
+OPTIONAL = ("ray", "gpytorch", "miniball", "qpsolvers", "pyarrow", "h5py", "imageio_ffmpeg", "fastapi", "uvicorn",
+            "pydantic", "websockets", "httpx", "playwright")
 
 
 def _run(code: str, *args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -71,10 +71,12 @@ def test_core_runs_without_any_extra():
             read_lerobot("nowhere")
         except MissingExtraError as e:
             print("extra:", e)
+        assert skillweave.cli.main(["serve"]) == 2
     """)
     assert r.returncode == 0, r.stderr
     assert "composer True" in r.stdout
     assert "pip install 'skillweave[data]'" in r.stdout
+    assert "skillweave serve needs" in r.stdout and "pip install 'skillweave[app]'" in r.stdout
 
 
 def test_require_names_the_extra():
@@ -92,49 +94,6 @@ def test_extras_hold_what_the_core_does_not_need():
     assert {"ray", "gpytorch", "data", "app", "dev"} <= set(extras)
     assert {"miniball", "qpsolvers"} <= {d.split(">")[0].split("[")[0] for d in extras["dev"]}
     assert "pytransform3d" in core
-    assert meta["entry-points"]["gymnasium.envs"] == {"skillweave": "skillweave.envs:register_envs"}
-
-
-def test_gymnasium_makes_gear_assembly_in_a_fresh_interpreter():
-    # gymnasium >= 1.0 imports the module named before ':' itself: no `import skillweave` first.
-    r = _run("""
-        import sys
-        import gymnasium as gym
-        assert "skillweave" not in sys.modules
-        env = gym.make("skillweave.envs:skillweave/GearAssembly-v0")
-        print(type(env.unwrapped).__name__, env.spec.id)
-        env.close()
-    """)
-    assert r.returncode == 0, r.stderr
-    assert "GearAssemblyEnv skillweave/GearAssembly-v0" in r.stdout
-
-
-def test_register_envs_entry_point_function():
-    import gymnasium as gym
-
-    from skillweave.envs import register_envs
-
-    register_envs()
-    register_envs()  # idempotent
-    assert gym.spec("skillweave/GearAssembly-v0").entry_point == "skillweave.tasks.gear.env:GearAssemblyEnv"
-
-
-@pytest.mark.skipif(
-    not any(ep.name == "skillweave" for ep in entry_points(group="gymnasium.envs")),
-    reason="installed metadata predates the gymnasium.envs entry point; `make install` reinstalls it",
-)
-def test_gymnasium_envs_entry_point_registers_without_importing_skillweave():
-    # What a plugin loader does (gym 0.22-0.26, gymnasium 0.26-0.29): load the entry point, call it.
-    r = _run("""
-        import sys
-        from importlib.metadata import entry_points
-        import gymnasium as gym
-        (ep,) = [e for e in entry_points(group="gymnasium.envs") if e.name == "skillweave"]
-        assert "skillweave" not in sys.modules
-        ep.load()()
-        env = gym.make("skillweave/GearAssembly-v0")
-        print(type(env.unwrapped).__name__)
-        env.close()
-    """)
-    assert r.returncode == 0, r.stderr
-    assert "GearAssemblyEnv" in r.stdout
+    # gymnasium >= 1.0 reads no "gymnasium.envs" entry points: the ids come from skillweave-gymnasium.pth
+    assert "gymnasium.envs" not in meta.get("entry-points", {})
+    assert tomllib.loads(PYPROJECT.read_text())["tool"]["setuptools"]["py-modules"] == ["_skillweave_gymnasium_hook"]

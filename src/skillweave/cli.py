@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             from skillweave.app.serve import main as serve_main
         except ModuleNotFoundError as e:  # the web stack is an optional extra
-            console.print(f"[red]skillweave serve needs {e.name}: pip install 'skillweave[app]'[/red]")
+            console.print(f"[red]skillweave serve needs {e.name}: pip install 'skillweave\\[app]'[/red]")
             return 2
         return serve_main(args, console)
     if args.command == "inspect":
