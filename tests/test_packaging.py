@@ -16,7 +16,7 @@ from skillweave.core.optional import MissingExtraError, require
 
 SRC = Path(skillweave.__file__).resolve().parents[1]
 PYPROJECT = SRC.parent / "pyproject.toml"
-OPTIONAL = ("ray", "gpytorch", "miniball", "qpsolvers", "pyarrow", "h5py", "imageio_ffmpeg", "fastapi", "uvicorn",
+OPTIONAL = ("ray", "gpytorch", "miniball", "qpsolvers", "pyarrow", "h5py", "fastapi", "uvicorn",
             "pydantic", "websockets", "httpx", "playwright")
 
 
@@ -53,7 +53,7 @@ def test_core_runs_without_any_extra():
         class Block:
             def find_spec(self, name, path=None, target=None):
                 if name.split(".")[0] in {OPTIONAL!r}:
-                    raise ImportError(f"blocked {{name}}")
+                    raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)  # as if absent
         sys.meta_path.insert(0, Block())
         import skillweave.cli, skillweave.sweep, skillweave.interact.policy, skillweave.data.convert
         import skillweave.data.lerobot, skillweave.data.robomimic, skillweave.data.video

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -106,39 +107,75 @@ def _png(img: np.ndarray) -> bytes:
     return buf.getvalue()
 
 
+QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
+
+
+def _lerobot_stats(x: np.ndarray, image: bool = False) -> dict[str, list]:
+    """Statistics as LeRobot's compute_episode_stats stores them: a vector's per dimension, a (T,) scalar's
+    with shape (1,), an image's per channel over [0, 1] with shape (C, 1, 1); count (1,)."""
+    if image:
+        x = x.transpose(0, 3, 1, 2).astype(np.float64) / 255.0
+        axes, keep = (0, 2, 3), True
+    else:
+        x = np.asarray(x, np.float64)
+        axes, keep = 0, x.ndim == 1
+    out = {
+        "min": x.min(axes, keepdims=keep),
+        "max": x.max(axes, keepdims=keep),
+        "mean": x.mean(axes, keepdims=keep),
+        "std": x.std(axes, keepdims=keep),
+        **{k: np.quantile(x, q, axis=axes, keepdims=keep) for k, q in QUANTILES.items()},
+    }
+    if image:
+        out = {k: v[0] for k, v in out.items()}
+    return {**{k: v.tolist() for k, v in out.items()}, "count": [len(x)]}
+
+
 def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[int, int] | None = None) -> None:
-    """A v3.0 dataset written the way LeRobot lays it out, with plain pyarrow (not skillweave's writer):
-    episodes 0-1 in data/chunk-000/file-000, episode 2 in file-001; PNG images; variable-length list
-    actions as older `datasets` writes them; tasks.parquet with a `task` column."""
+    """A v3.0 dataset laid out as LeRobot writes it, with plain pyarrow and pandas (not skillweave's writer):
+    episodes 0-1 in data/chunk-000/file-000, episode 2 on in file-001; PNG images (struct bytes/path);
+    variable-length list actions as older `datasets` writes them; the `huggingface` schema metadata;
+    episode rows with offsets and stats/<key>/<stat> of every numeric feature; tasks.parquet a pandas
+    frame indexed by `task`; stats.json; info.json without a video_path (no video features)."""
     fps = 10
     image_type = pa.struct([("bytes", pa.binary()), ("path", pa.string())])
     files: dict[int, list[pa.Table]] = {0: [], 1: []}
-    ep_rows, start = [], 0
+    ep_rows, start, all_cols = [], 0, []
     for e, s in enumerate(states):
         T = len(s)
         s = s.astype(np.float32).copy()
         if nan_at is not None and nan_at[0] == e:
             s[nan_at[1], 0] = np.nan
-        imgs = [_png(np.full((4, 4, 3), int(255 * t / (T - 1)), np.uint8)) for t in range(T)]
+        pixels = np.stack([np.full((4, 4, 3), int(255 * t / (T - 1)), np.uint8) for t in range(T)])
+        cols = {
+            "observation.state": s,
+            "action": np.array([[0.1 * t, 0.0] for t in range(T)], np.float32),
+            "next.done": np.arange(T) == T - 1,
+            "timestamp": np.arange(T, dtype=np.float32) / fps,
+            "frame_index": np.arange(T, dtype=np.int64),
+            "episode_index": np.full(T, e, dtype=np.int64),
+            "index": np.arange(start, start + T, dtype=np.int64),
+            "task_index": np.zeros(T, dtype=np.int64),
+        }
+        all_cols.append((cols, pixels))
         file_index = 0 if e < 2 else 1
         files[file_index].append(
             pa.table(
                 {
                     "observation.state": pa.FixedSizeListArray.from_arrays(pa.array(s.ravel()), 2),
                     "observation.images.front": pa.array(
-                        [{"bytes": b, "path": f"frame-{t:06d}.png"} for t, b in enumerate(imgs)], image_type
+                        [{"bytes": _png(p), "path": f"frame_{t:06d}.png"} for t, p in enumerate(pixels)], image_type
                     ),
-                    "action": pa.array([[0.1 * t, 0.0] for t in range(T)], pa.list_(pa.float32())),
-                    "next.done": pa.array([t == T - 1 for t in range(T)]),
+                    "action": pa.array(cols["action"].tolist(), pa.list_(pa.float32())),
+                    "next.done": pa.array(cols["next.done"]),
                     "language_instruction": pa.array(["approach" if t < T // 2 else "grasp" for t in range(T)]),
-                    "timestamp": pa.array(np.arange(T, dtype=np.float32) / fps),
-                    "frame_index": pa.array(np.arange(T, dtype=np.int64)),
-                    "episode_index": pa.array(np.full(T, e, dtype=np.int64)),
-                    "index": pa.array(np.arange(start, start + T, dtype=np.int64)),
-                    "task_index": pa.array(np.zeros(T, dtype=np.int64)),
+                    **{k: pa.array(cols[k]) for k in ("timestamp", "frame_index", "episode_index", "index")},
+                    "task_index": pa.array(cols["task_index"]),
                 }
             )
         )
+        stats = {k: _lerobot_stats(v) for k, v in cols.items()}
+        stats["observation.images.front"] = _lerobot_stats(pixels, image=True)
         ep_rows.append(
             {
                 "episode_index": e,
@@ -148,18 +185,35 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
                 "data/file_index": file_index,
                 "dataset_from_index": start,
                 "dataset_to_index": start + T,
-                "stats/observation.state/mean": s.mean(0).tolist(),
+                **{f"stats/{k}/{name}": v for k, st in stats.items() for name, v in st.items()},
                 "meta/episodes/chunk_index": 0,
                 "meta/episodes/file_index": 0,
             }
         )
         start += T
+    value = {"float32": {"dtype": "float32", "_type": "Value"}, "int64": {"dtype": "int64", "_type": "Value"}}
+    hf_features = {
+        "observation.state": {"feature": value["float32"], "length": 2, "_type": "Sequence"},
+        "observation.images.front": {"_type": "Image"},
+        "action": {"feature": value["float32"], "_type": "Sequence"},
+        "next.done": {"dtype": "bool", "_type": "Value"},
+        "language_instruction": {"dtype": "string", "_type": "Value"},
+        "timestamp": value["float32"],
+        **{k: value["int64"] for k in ("frame_index", "episode_index", "index", "task_index")},
+    }
+    (root / "data/chunk-000").mkdir(parents=True, exist_ok=True)
     for i, tables in files.items():
-        (root / "data/chunk-000").mkdir(parents=True, exist_ok=True)
-        pq.write_table(pa.concat_tables(tables), root / f"data/chunk-000/file-{i:03d}.parquet")
+        table = pa.concat_tables(tables)
+        table = table.replace_schema_metadata({"huggingface": json.dumps({"info": {"features": hf_features}})})
+        pq.write_table(table, root / f"data/chunk-000/file-{i:03d}.parquet", compression="snappy")
     (root / "meta/episodes/chunk-000").mkdir(parents=True)
     pq.write_table(pa.Table.from_pylist(ep_rows), root / "meta/episodes/chunk-000/file-000.parquet")
-    pq.write_table(pa.table({"task": ["reach the goal"], "task_index": [0]}), root / "meta/tasks.parquet")
+    pd.DataFrame({"task_index": [0]}, index=pd.Index(["reach the goal"], name="task")).to_parquet(
+        root / "meta/tasks.parquet"
+    )
+    whole = {k: np.concatenate([c[k] for c, _ in all_cols]) for k in all_cols[0][0]}
+    dataset_stats = {k: _lerobot_stats(v) for k, v in whole.items()}
+    dataset_stats["observation.images.front"] = _lerobot_stats(np.concatenate([p for _, p in all_cols]), image=True)
     scalar = {"dtype": "int64", "shape": [1], "names": None}
     info = {
         "codebase_version": "v3.0",
@@ -173,7 +227,7 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
         "fps": fps,
         "splits": {"train": f"0:{len(states)}"},
         "data_path": "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet",
-        "video_path": "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4",
+        "video_path": None,
         "features": {
             "observation.state": {"dtype": "float32", "shape": [2], "names": ["x", "y"]},
             "observation.images.front": {
@@ -192,7 +246,7 @@ def _write_foreign_lerobot(root: Path, states: list[np.ndarray], nan_at: tuple[i
         },
     }
     (root / "meta/info.json").write_text(json.dumps(info, indent=4))
-    (root / "meta/stats.json").write_text(json.dumps({"observation.state": {"mean": [0.5, 0.5]}}))
+    (root / "meta/stats.json").write_text(json.dumps(dataset_stats, indent=4))
 
 
 def _progress_states(rng: np.random.Generator, lengths=(30, 42, 36, 48, 40)) -> list[np.ndarray]:

@@ -57,7 +57,7 @@ def test_robomimic_file_follows_the_documented_layout(tmp_path):
     path = write_robomimic(
         eps,
         tmp_path / "demo.hdf5",
-        env_args={"env_name": "Lift", "env_type": 1, "env_kwargs": {}},
+        env_args={"env_name": "Lift", "type": 1, "env_kwargs": {}},
         filter_keys={"train": [0, 1]},
     )
     with h5py.File(path, "r") as f:
@@ -69,7 +69,10 @@ def test_robomimic_file_follows_the_documented_layout(tmp_path):
         assert g["obs/state"].shape == (9, 3) and g["obs/wrist_image"].dtype == np.uint8
         np.testing.assert_array_equal(g["next_obs/state"][:-1], g["obs/state"][1:])
         assert [n.decode() for n in f["mask/train"][()]] == ["demo_0", "demo_1"]
-    assert read_env_args(path) == {"env_name": "Lift", "env_type": 1, "env_kwargs": {}}
+    assert read_env_args(path) == {"env_name": "Lift", "type": 1, "env_kwargs": {}}
+    # without env_args: robomimic's env_meta for a Gymnasium environment (EnvType.GYM_TYPE = 2)
+    default = write_robomimic(eps, tmp_path / "default.hdf5")
+    assert read_env_args(default) == {"env_name": "skillweave", "type": 2, "env_kwargs": {}}
 
 
 def _write_foreign_robomimic(
@@ -101,7 +104,10 @@ def _write_foreign_robomimic(
                 g.create_dataset(f"{grp}/agentview_image", data=rng.integers(0, 256, (T, 8, 8, 3), dtype=np.uint8))
             g.create_dataset("datagen_info/eef_pose", data=np.tile(np.eye(4), (T, 1, 1)))  # as MimicGen adds
         data.attrs["total"] = sum(lengths) + total_offset
-        data.attrs["env_args"] = json.dumps({"env_name": "Lift", "env_type": 1, "env_kwargs": {"control_freq": 20}})
+        # robomimic's env_meta (type 1: EnvType.ROBOSUITE_TYPE); robosuite's collection script leaves the rest
+        env_meta = {"env_name": "Lift", "env_version": "1.5.2", "type": 1, "env_kwargs": {"control_freq": 20}}
+        data.attrs["env_args"] = json.dumps(env_meta)
+        data.attrs.update({"date": "12-19-2026", "time": "22:00:00", "repository_version": "1.5.2", "env": "Lift"})
         f.create_dataset("mask/train", data=np.array([b"demo_0", b"demo_1", b"demo_2", b"demo_3"]))
         f.create_dataset("mask/valid", data=np.array([b"demo_4"]))
     return eef
@@ -124,6 +130,7 @@ def test_robomimic_file_from_another_writer_loads_and_fits_gse(tmp_path):
         "states",
     ]
     assert held.metadata == {"demo": "demo_4"}
+    assert read_env_args(path)["type"] == 1 and read_env_args(path)["env_kwargs"] == {"control_freq": 20}
     assert held["datagen_info/eef_pose"].shape == (40, 4, 4)
     np.testing.assert_array_equal(held["observation.robot0_eef_pos"], eef[4])
     gse = GoalScoreEstimator(GSEConfig(feature_keys=("observation.robot0_eef_pos",), epochs=60, n_mixtures=8))

@@ -4,7 +4,7 @@ Layout as robomimic's dataset docs give it (robomimic.github.io ``docs/datasets/
 Structure"; ``robomimic/utils/dataset.py`` reads it)::
 
     data                        group; attrs total (frames in all demos), env_args (JSON: env_name,
-                                env_type, env_kwargs)
+                                type, env_kwargs; robomimic's env_meta, ``type`` an EnvType)
     data/demo_N                 one group per demonstration; attr num_samples
     data/demo_N/obs/<key>       (N, ...) per observation key, e.g. robot0_eef_pos, agentview_image
     data/demo_N/next_obs/<key>  the observation after each step
@@ -107,7 +107,7 @@ def write_robomimic(
     if env_args is None:
         env_args = {
             "env_name": str(episodes[0].metadata.get("env_id", "skillweave")),
-            "env_type": GYM_ENV_TYPE,
+            "type": GYM_ENV_TYPE,
             "env_kwargs": {},
         }
     path.parent.mkdir(parents=True, exist_ok=True)

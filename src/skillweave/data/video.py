@@ -12,7 +12,6 @@ from typing import Any
 
 import numpy as np
 
-from skillweave.core.optional import require
 from skillweave.core.validation import InvalidInputError
 
 
@@ -71,7 +70,9 @@ class VideoWriter:
     """
 
     def __init__(self, path: str | Path, fps: float = 10.0, quality: float = 8, pad: bool = True) -> None:
-        self._ffmpeg = require("imageio_ffmpeg", "data", "MP4 videos")
+        import imageio_ffmpeg  # a core dependency, imported on first use: `import skillweave.data` stays light
+
+        self._ffmpeg = imageio_ffmpeg
         if fps <= 0:
             raise InvalidInputError(f"fps must be positive, got {fps}")
         self.path, self.fps, self.quality, self.pad = Path(path), fps, quality, pad
@@ -145,7 +146,8 @@ def write_video(
 
 def read_video(path: str | Path) -> np.ndarray:
     """All frames of a video file as uint8 (T, H, W, 3)."""
-    ffmpeg = require("imageio_ffmpeg", "data", "MP4 videos")
+    import imageio_ffmpeg as ffmpeg
+
     path = Path(path)
     if not path.is_file():
         raise InvalidInputError(f"video file {path} does not exist")
