@@ -11,9 +11,10 @@ export PYOPENGL_PLATFORM ?= egl
 
 install: $(STAMP)
 
-# The stamp depends on pyproject.toml so a changed dependency list reinstalls; torch is pinned to the
+# The stamp depends on pyproject.toml and setup.py (which ships skillweave-gymnasium.pth, also in the editable
+# install) so a changed dependency list or packaging step reinstalls; torch is pinned to the
 # CPU wheel on disk first, so no later resolution can pull a CUDA build.
-$(STAMP): pyproject.toml Makefile
+$(STAMP): pyproject.toml setup.py Makefile
 	@if ! ldconfig -p | grep -q libEGL.so.1 || ! ldconfig -p | grep -q libOSMesa; then \
 	  echo ">> installing headless GL libraries (EGL/OSMesa) for MuJoCo rendering"; \
 	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libgl1 libosmesa6 >/dev/null) \
