@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
+import statistics
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,7 +23,9 @@ from skillweave.scoring.oracle import ProgressOracle
 from skillweave.tasks.random_walk.env import RandomWalkEnv
 from skillweave.tasks.random_walk.library import make_thesis_skills
 
-SCREENSHOTS = Path(__file__).resolve().parents[2] / "docs" / "results" / "app"
+# The browser tests write their screenshots and latency files to a temporary folder; naming a folder here
+# (`SKILLWEAVE_APP_RESULTS=docs/results/app python -m pytest tests/app -k browser`) refreshes the committed ones.
+RESULTS_ENV = "SKILLWEAVE_APP_RESULTS"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
@@ -50,6 +55,15 @@ def write_random_walk_trace(path: Path, seed: int = 1) -> Path:
     return path
 
 
+@pytest.fixture(scope="session")
+def results_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Where screenshots and latency files go: ``$SKILLWEAVE_APP_RESULTS`` if set, else a temporary folder."""
+    named = os.environ.get(RESULTS_ENV)
+    out = Path(named) if named else tmp_path_factory.mktemp("app-results")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
 @pytest.fixture(scope="module")
 def browser() -> Iterator[object]:
     if CHROMIUM is None:
@@ -62,8 +76,52 @@ def browser() -> Iterator[object]:
         b.close()
 
 
-def shot(page: object, name: str) -> Path:
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    out = SCREENSHOTS / name
+def open_page(browser: object, url: str, ready: str, height: int = 760, timeout_ms: int = 30_000) -> Iterator[object]:
+    """A fresh browser context on the app at ``url``, yielded once the JS condition ``ready`` holds."""
+    ctx = browser.new_context(viewport={"width": 1000, "height": height})  # type: ignore[attr-defined]
+    p = ctx.new_page()
+    p.goto(url + "/")
+    p.wait_for_function(ready, timeout=timeout_ms)
+    yield p
+    ctx.close()
+
+
+def shot(page: object, out_dir: Path, name: str) -> Path:
+    out = out_dir / name
     page.screenshot(path=str(out), full_page=True)  # type: ignore[attr-defined]
     return out
+
+
+def hold(page: object, key: str, ms: int) -> None:
+    page.keyboard.down(key)  # type: ignore[attr-defined]
+    page.wait_for_timeout(ms)  # type: ignore[attr-defined]
+    page.keyboard.up(key)  # type: ignore[attr-defined]
+
+
+def key_latencies(page: object, keys: tuple[str, str], presses: int, gap_ms: int) -> list[float]:
+    """Press the two keys in turn; each press's key → painted-frame latency in ms (the page's own clock)."""
+    before = page.evaluate("window.sw.latencies.length")  # type: ignore[attr-defined]
+    for i in range(presses):
+        key = keys[i % 2]
+        page.keyboard.down(key)  # type: ignore[attr-defined]
+        page.wait_for_function(f"window.sw.latencies.length > {before + i}")  # type: ignore[attr-defined]
+        page.keyboard.up(key)  # type: ignore[attr-defined]
+        page.wait_for_timeout(gap_ms)  # type: ignore[attr-defined]
+    return page.evaluate(f"window.sw.latencies.slice({before})")  # type: ignore[attr-defined]
+
+
+def write_latency(out_dir: Path, name: str, lat: list[float], fps: float, **extra: object) -> dict[str, object]:
+    """The latency summary written beside the screenshots; returned for the assertion messages."""
+    result = {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
+              "latency_ms_max": max(lat), "frame_rate_hz": fps, **extra}
+    (out_dir / name).write_text(json.dumps(result, indent=1))
+    return result
+
+
+def until(ws: object, kind: str, limit: int = 400) -> dict:
+    """The next websocket message of type ``kind`` (skipping others, at most ``limit``)."""
+    for _ in range(limit):
+        m = ws.receive_json()  # type: ignore[attr-defined]
+        if m["type"] == kind:
+            return m
+    raise AssertionError(f"no {kind!r} message in {limit}")

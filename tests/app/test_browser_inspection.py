@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import statistics
 
 import pytest
@@ -10,7 +9,7 @@ import pytest
 from skillweave.app.server import AppConfig, ServerThread, create_app
 from skillweave.data.recorder import load_episodes
 
-from .conftest import SCREENSHOTS, shot
+from .conftest import hold, key_latencies, open_page, shot, write_latency
 
 
 @pytest.fixture(scope="module")
@@ -22,26 +21,15 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(browser, server):
-    ctx = browser.new_context(viewport={"width": 1000, "height": 760})
-    p = ctx.new_page()
-    p.goto(server[0] + "/")
-    p.wait_for_function("window.sw && window.sw.connected && window.sw.lastFrame && "
-                        "window.sw.lastFrame.task === 'inspection'", timeout=60_000)
-    yield p
-    ctx.close()
+    yield from open_page(browser, server[0], "window.sw && window.sw.connected && window.sw.lastFrame && "
+                         "window.sw.lastFrame.task === 'inspection'", timeout_ms=60_000)
 
 
 def state(page) -> dict:
     return page.evaluate("window.sw.lastFrame")["state"]
 
 
-def hold(page, key: str, ms: int) -> None:
-    page.keyboard.down(key)
-    page.wait_for_timeout(ms)
-    page.keyboard.up(key)
-
-
-def test_keyboard_moves_the_camera_and_the_episode_is_stored(page, server):
+def test_keyboard_moves_the_camera_and_the_episode_is_stored(page, server, results_dir):
     s0 = state(page)
     assert "next: red base" in page.locator("#state").inner_text()
     assert page.locator(".lfii-only").first.is_hidden()
@@ -53,20 +41,11 @@ def test_keyboard_moves_the_camera_and_the_episode_is_stored(page, server):
     page.wait_for_timeout(200)
     s2 = state(page)
     assert s2["z"] < s1["z"] - 0.02
-    before = page.evaluate("window.sw.latencies.length")
-    for i in range(10):
-        key = "ArrowLeft" if i % 2 else "ArrowRight"
-        page.keyboard.down(key)
-        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
-        page.keyboard.up(key)
-        page.wait_for_timeout(60)
-    lat = page.evaluate(f"window.sw.latencies.slice({before})")
-    (SCREENSHOTS / "latency_inspection.json").write_text(json.dumps(
-        {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
-         "latency_ms_max": max(lat), "frame_rate_hz": page.evaluate("window.sw.fps"),
-         "render_px": [160, 320], "task": "inspection"}, indent=1))
+    lat = key_latencies(page, ("ArrowRight", "ArrowLeft"), 10, gap_ms=60)
+    write_latency(results_dir, "latency_inspection.json", lat, page.evaluate("window.sw.fps"), render_px=[160, 320],
+                  task="inspection")
     assert statistics.median(lat) <= 150, lat
-    shot(page, "teleop_inspection.png")
+    shot(page, results_dir, "teleop_inspection.png")
     page.keyboard.press("Enter")
     page.wait_for_function("window.sw.lastEpisode && window.sw.lastEpisode.task === 'inspection'")
     ep = page.evaluate("window.sw.lastEpisode")

@@ -9,7 +9,7 @@ import pytest
 from skillweave.app.labelling import LabelConfig
 from skillweave.app.server import AppConfig, ServerThread, create_app
 
-from .conftest import record_expert_demos, shot, write_random_walk_trace
+from .conftest import open_page, record_expert_demos, shot, write_random_walk_trace
 
 
 @pytest.fixture(scope="module")
@@ -27,12 +27,7 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(browser, server):
-    ctx = browser.new_context(viewport={"width": 1000, "height": 800})
-    p = ctx.new_page()
-    p.goto(server[0] + "/")
-    p.wait_for_function("window.sw && window.sw.connected")
-    yield p
-    ctx.close()
+    yield from open_page(browser, server[0], "window.sw && window.sw.connected", height=800)
 
 
 def canvas_pixels(page, cid: str) -> list[int]:
@@ -40,7 +35,7 @@ def canvas_pixels(page, cid: str) -> list[int]:
                          f".getImageData(0, 0, 400, 400).data.filter((_, i) => i % 4 === 0 && i % 64 === 0))")
 
 
-def test_qa_answers_shrink_the_graph(page):
+def test_qa_answers_shrink_the_graph(page, results_dir):
     page.click("button[data-page=qa]")
     page.click("#qa-build")
     page.wait_for_function("window.sw.qa && window.sw.qa.built")
@@ -59,10 +54,10 @@ def test_qa_answers_shrink_the_graph(page):
     assert int(page.locator("#qa-candidates").inner_text()) == n0 - 3
     assert len(qa["edges"]) < e0 and page.locator("#qa-edges").inner_text() == str(len(qa["edges"]))
     assert qa["nodes"][first]["answer"] is True and qa["nodes"][first]["candidate"]
-    shot(page, "qa.png")
+    shot(page, results_dir, "qa.png")
 
 
-def test_labels_change_the_models_validity_map(page):
+def test_labels_change_the_models_validity_map(page, results_dir):
     page.click("button[data-page=label]")
     painted = "window.sw.labelPainted === window.sw.labelDraws"
     page.wait_for_function(f"window.sw.label && window.sw.label.ready && {painted}", timeout=60_000)
@@ -88,13 +83,13 @@ def test_labels_change_the_models_validity_map(page):
         page.wait_for_function(f"window.sw.label.n_labels === {n}")
     page.wait_for_function(painted)
     assert page.locator("#label-count").inner_text() == "10"
-    shot(page, "label.png")
+    shot(page, results_dir, "label.png")
     page.evaluate("window.sw.labelSettings({user_type: 'reckless'})")
     page.wait_for_selector("#error", state="visible")
     assert "unknown user type" in page.locator("#error").inner_text()
 
 
-def test_scrub_a_composition_trace(page, server):
+def test_scrub_a_composition_trace(page, server, results_dir):
     page.click("button[data-page=compose]")
     page.wait_for_function("document.querySelectorAll('#trace-select option').length > 1")
     page.select_option("#trace-select", "random-walk/rw-trace.json")
@@ -111,7 +106,7 @@ def test_scrub_a_composition_trace(page, server):
     page.locator("#trace-slider").fill("1")
     info = page.locator("#trace-info").inner_text()
     assert f"chosen {tr['decisions'][1]['chosen']}" in info and "faults in this run" in info
-    shot(page, "compose.png")
+    shot(page, results_dir, "compose.png")
     # a file with a skill name the trace does not declare: an error in the page, not a crash
     raw = json.loads((server[1] / "traces" / "random-walk" / "rw-trace.json").read_text())
     raw["decisions"][0]["scores"]["warp_drive"] = 1.0

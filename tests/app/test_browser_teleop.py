@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import statistics
 
 import pytest
@@ -10,7 +9,7 @@ import pytest
 from skillweave.app.server import AppConfig, ServerThread, create_app
 from skillweave.data.recorder import load_episodes
 
-from .conftest import SCREENSHOTS, shot
+from .conftest import hold, key_latencies, open_page, shot, write_latency
 
 
 @pytest.fixture(scope="module")
@@ -23,22 +22,11 @@ def server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def page(browser, server):
-    ctx = browser.new_context(viewport={"width": 1000, "height": 760})
-    p = ctx.new_page()
-    p.goto(server[0] + "/")
-    p.wait_for_function("window.sw && window.sw.connected && window.sw.frames > 2")
-    yield p
-    ctx.close()
+    yield from open_page(browser, server[0], "window.sw && window.sw.connected && window.sw.frames > 2")
 
 
 def state(page) -> dict:
     return page.evaluate("window.sw.lastFrame")
-
-
-def hold(page, key: str, ms: int) -> None:
-    page.keyboard.down(key)
-    page.wait_for_timeout(ms)
-    page.keyboard.up(key)
 
 
 def test_arrow_keys_and_wasd_move_the_robot(page):
@@ -55,24 +43,16 @@ def test_arrow_keys_and_wasd_move_the_robot(page):
     page.keyboard.press("Backspace")  # discard this episode: the demonstrations below start clean
 
 
-def test_latency_and_frame_rate(page):
+def test_latency_and_frame_rate(page, results_dir):
     """Key press → the frame that reflects it on screen (the page's own clock), 20 presses."""
     page.wait_for_timeout(300)
-    before = page.evaluate("window.sw.latencies.length")
-    for i in range(20):
-        page.keyboard.down("ArrowDown" if i % 2 else "ArrowUp")
-        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
-        page.keyboard.up("ArrowDown" if i % 2 else "ArrowUp")
-        page.wait_for_timeout(40)
-    lat = page.evaluate(f"window.sw.latencies.slice({before})")
+    lat = key_latencies(page, ("ArrowUp", "ArrowDown"), 20, gap_ms=40)
     fps = page.evaluate("window.sw.fps")
-    result = {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
-              "latency_ms_max": max(lat), "frame_rate_hz": fps, "control_hz": 20,
-              "render_px": page.evaluate("[0, 0].map((_, i) => document.getElementById('frame')"
-                                         "[i ? 'naturalHeight' : 'naturalWidth'])"),
-              "browser": "Debian chromium, headless", "note": "key down -> first frame with ack >= key seq painted"}
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    (SCREENSHOTS / "latency.json").write_text(json.dumps(result, indent=1))
+    result = write_latency(results_dir, "latency.json", lat, fps, control_hz=20,
+                           render_px=page.evaluate("[0, 0].map((_, i) => document.getElementById('frame')"
+                                                   "[i ? 'naturalHeight' : 'naturalWidth'])"),
+                           browser="Debian chromium, headless",
+                           note="key down -> first frame with ack >= key seq painted")
     assert len(lat) == 20
     assert statistics.median(lat) <= 100, result  # target ≤ 100 ms; the tail is the benchmark's
     assert fps >= 15, result  # 20 Hz control rate
@@ -80,7 +60,7 @@ def test_latency_and_frame_rate(page):
     page.keyboard.press("Backspace")
 
 
-def test_three_demonstrations_with_live_interventions(page, server):
+def test_three_demonstrations_with_live_interventions(page, server, results_dir):
     """Two initial demonstrations (no interventions), then LfII: holding right agrees with π → push shown."""
     data = server[1]
     for n, seed in ((1, 1), (2, 6)):  # starts at y = 0.04 and 0.12 (seeded: a reproducible screenshot)
@@ -93,7 +73,7 @@ def test_three_demonstrations_with_live_interventions(page, server):
     page.wait_for_function("window.sw.lastFrame.strategy === 'conditional_lfii' && window.sw.lastFrame.steps === 0")
     page.keyboard.down("ArrowRight")
     page.wait_for_selector("#push-flag", state="visible", timeout=5000)
-    shot(page, "teleop.png")  # at once: a push lasts k = 10 ticks (0.5 s)
+    shot(page, results_dir, "teleop.png")  # at once: a push lasts k = 10 ticks (0.5 s)
     f = state(page)
     assert f["pushing"] or f["interventions"] >= 1
     page.keyboard.up("ArrowRight")
@@ -130,7 +110,7 @@ def test_unknown_task_is_an_error_in_the_page(page):
     page.wait_for_function("document.getElementById('error').innerText.includes('malformed JSON')")
 
 
-def test_gear_assembly_teleop_moves_the_gripper_and_records(page, server):
+def test_gear_assembly_teleop_moves_the_gripper_and_records(page, server, results_dir):
     """The MuJoCo gear task: arrows move the grip site (IK), Space closes the gripper, latency ≤ 100 ms."""
     page.select_option("#task", "gear_assembly")
     page.wait_for_function("window.sw.task === 'gear_assembly' && window.sw.lastFrame.task === 'gear_assembly'",
@@ -146,20 +126,11 @@ def test_gear_assembly_teleop_moves_the_gripper_and_records(page, server):
     assert g2["z"] < g1["z"] - 0.01
     page.keyboard.press(" ")
     page.wait_for_function("window.sw.lastFrame.state.gripper === 'closed'")
-    before = page.evaluate("window.sw.latencies.length")
-    for i in range(10):
-        key = "ArrowUp" if i % 2 else "ArrowDown"
-        page.keyboard.down(key)
-        page.wait_for_function(f"window.sw.latencies.length > {before + i}")
-        page.keyboard.up(key)
-        page.wait_for_timeout(40)
-    lat = page.evaluate(f"window.sw.latencies.slice({before})")
-    fps = page.evaluate("window.sw.fps")
-    (SCREENSHOTS / "latency_gear.json").write_text(json.dumps(
-        {"presses": len(lat), "latency_ms_mean": statistics.mean(lat), "latency_ms_median": statistics.median(lat),
-         "latency_ms_max": max(lat), "frame_rate_hz": fps, "render_px": [96, 96], "task": "gear_assembly"}, indent=1))
+    lat = key_latencies(page, ("ArrowDown", "ArrowUp"), 10, gap_ms=40)
+    write_latency(results_dir, "latency_gear.json", lat, page.evaluate("window.sw.fps"), render_px=[96, 96],
+                  task="gear_assembly")
     assert statistics.median(lat) <= 100, lat  # the tail is reported by benchmarks/bench_app_latency.py
-    shot(page, "teleop_gear.png")
+    shot(page, results_dir, "teleop_gear.png")
     page.keyboard.press("Enter")
     page.wait_for_function("window.sw.lastEpisode.task === 'gear_assembly'")
     ep = page.evaluate("window.sw.lastEpisode")

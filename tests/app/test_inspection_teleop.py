@@ -14,6 +14,8 @@ from skillweave.app.server import AppConfig, create_app
 from skillweave.data.recorder import load_episodes
 from skillweave.tasks.inspection import KEY_NAMES, SimulatedInspectionKeys
 
+from .conftest import until
+
 # key index of SimulatedInspectionKeys -> the browser's held keys that make it
 HELD = {0: ["right"], 1: ["right", "up"], 2: ["up"], 3: ["up", "left"], 4: ["left"], 5: ["left", "down"],
         6: ["down"], 7: ["down", "right"], 8: ["lower"], 9: ["raise"]}
@@ -25,14 +27,6 @@ def client(tmp_path_factory):
     with TestClient(create_app(AppConfig(data_dir=tmp / "data", traces_dir=tmp / "traces"))) as c:
         c.data_dir = tmp / "data"
         yield c
-
-
-def until(ws, kind: str, limit: int = 400) -> dict:
-    for _ in range(limit):
-        m = ws.receive_json()
-        if m["type"] == kind:
-            return m
-    raise AssertionError(f"no {kind!r} message in {limit}")
 
 
 def acked(ws, seq: int, extra: int = 0) -> dict:

@@ -24,7 +24,7 @@ from skillweave.app.teleop import TeleopSession, TeleopStore
 from skillweave.cli import main as cli_main
 from skillweave.data.recorder import load_episodes
 
-from .conftest import record_expert_demos, write_random_walk_trace
+from .conftest import record_expert_demos, until, write_random_walk_trace
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 
@@ -36,14 +36,6 @@ def client(tmp_path: Path):
     write_random_walk_trace(tmp_path / "traces" / "rw-trace.json")
     with TestClient(create_app(cfg)) as c:
         yield c
-
-
-def until(ws, kind: str, limit: int = 200) -> dict:
-    for _ in range(limit):
-        m = ws.receive_json()
-        if m["type"] == kind:
-            return m
-    raise AssertionError(f"no {kind!r} message in {limit}")
 
 
 def test_health_index_and_static_assets(client):

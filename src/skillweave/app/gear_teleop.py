@@ -7,7 +7,7 @@ target by ``step`` metres per control tick (the head camera looks along −x: im
 and the library's IK (:meth:`GearKinematics.ik`, gripper pointing down) gives the joint targets; where IK
 fails the target does not move and the arm holds. There is no LfII here: its node space for this task
 is a VAE latent, not part of this page. Finished episodes, with the head camera images, go through the
-crash-safe :class:`EpisodeRecorder` in ``<data>/gear_assembly``.
+crash-safe :class:`EpisodeRecorder` in ``<data>/gear_assembly`` (:class:`MujocoTeleopSession`).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from skillweave.core.episode import ACTION, STATE, image_key
-from skillweave.data.recorder import INDEX_FILE, EpisodeRecorder
 
+from .mujoco_teleop import MujocoTeleopSession
 from .render import png_data_url
 
 # key → grip-site displacement direction in the world frame (see the module docstring for the camera)
@@ -28,11 +28,8 @@ GEAR_KEYS = {"right": (0, 1, 0), "left": (0, -1, 0), "up": (-1, 0, 0), "down": (
 COMMAND = "cartesian_command"
 
 
-class GearTeleopSession:
-    """One tab's gear teleoperation; same interface as :class:`~skillweave.app.teleop.TeleopSession`.
-
-    Every call must come from one thread: the MuJoCo renderer's GL context lives in the thread that made it.
-    """
+class GearTeleopSession(MujocoTeleopSession):
+    """One tab's gear teleoperation (see the module docstring); the store and frames are the base's."""
 
     name = "gear_assembly"
 
@@ -52,28 +49,15 @@ class GearTeleopSession:
         self.box_high = np.array([0.30, 0.35, TABLE_Z + 0.45])
         self.env = GearAssemblyEnv(GearAssemblyConfig(image_size=image_size, cameras=("head",), max_steps=max_steps))
         self.kin = GearKinematics()
-        self.recorder = EpisodeRecorder(data_dir)
-        index = Path(data_dir) / INDEX_FILE
-        self.n_recorded = len(index.read_text().splitlines()) if index.is_file() else 0
         self.step_size = float(step)
-        self.rng = np.random.default_rng(seed)
         self.held: frozenset[str] = frozenset()
-        self.gripper = -1.0  # -1 open, +1 closed (the env's convention)
-        self.key_seq = -1
-        self.frame_seq = 0
         self.lfii_on = False
-        self._new_episode()
+        super().__init__(data_dir, seed)
 
-    def _new_episode(self, seed: int | None = None) -> None:
-        self.seed = int(self.rng.integers(2**31)) if seed is None else int(seed)
-        self.obs, self.info = self.env.reset(seed=self.seed)
-        self.gripper = -1.0
+    def _start_episode(self) -> None:
+        self.gripper = -1.0  # -1 open, +1 closed (the env's convention)
         self.target = self.env.grip_pos()
         self.q_target = np.asarray(self.obs[STATE][:7], np.float64)
-        self.recorder.start({"task": self.name, "seed": self.seed, "strategy": "none"})
-        self.steps = 0
-        self.done = False
-        self.success = False
         self._pending_grip = False
 
     # --- messages ---------------------------------------------------------------------------------
@@ -87,32 +71,6 @@ class GearTeleopSession:
         self.gripper = g
         if seq is not None:
             self.key_seq = seq
-
-    def set_lfii(self, on: bool) -> None:
-        self.lfii_on = False  # not offered for this task (see the module docstring)
-
-    def reset(self, seed: int | None = None) -> None:
-        self.recorder.discard()
-        self._new_episode(seed)
-
-    def finish(self) -> dict[str, Any]:
-        info: dict[str, Any] = {"stored": False, "steps": self.steps}
-        if self.steps:
-            path = self.recorder.finish(success=self.success, length=self.steps)
-            self.n_recorded += 1
-            info.update(stored=True, file=path.name, success=self.success, pushed=0)
-        else:
-            self.recorder.discard()
-        self._new_episode()
-        return info
-
-    @property
-    def n_demos(self) -> int:
-        return self.n_recorded
-
-    def close(self) -> None:
-        self.recorder.discard()
-        self.env.close()
 
     # --- the control loop ---------------------------------------------------------------------------
     def command(self) -> np.ndarray:
@@ -148,33 +106,16 @@ class GearTeleopSession:
             self.success = bool(self.info.get("success", terminated))
         return True
 
-    def frame(self) -> dict[str, Any]:
-        img = self._image.fromarray(self.obs[image_key("head")])
-        self.frame_seq += 1
+    # --- the frame ----------------------------------------------------------------------------------
+    def _frame_image(self) -> str:
+        return png_data_url(self._image.fromarray(self.obs[image_key("head")]))
+
+    def _frame_state(self) -> dict[str, Any]:
         grip = self.env.grip_pos()
+        return {"x": float(grip[0]), "y": float(grip[1]), "z": float(grip[2]),
+                "gripper": "closed" if self.gripper > 0 else "open",
+                "gear_in_hand": bool(self.info.get("gear_in_hand", False)), "n_visited": None}
+
+    def _frame_direction(self) -> list[float] | None:
         direction = self.command()[:3]
-        return {
-            "type": "frame",
-            "task": self.name,
-            "seq": self.frame_seq,
-            "ack": self.key_seq,
-            "image": png_data_url(img),
-            "state": {"x": float(grip[0]), "y": float(grip[1]), "z": float(grip[2]),
-                      "gripper": "closed" if self.gripper > 0 else "open",
-                      "gear_in_hand": bool(self.info.get("gear_in_hand", False)), "n_visited": None},
-            "steps": self.steps,
-            "pushing": False,
-            "push": None,
-            "alignment": None,
-            "trigger_alignment": None,
-            "threshold": 0.0,
-            "strategy": "none",
-            "lfii_on": False,
-            "lfii_ready": False,
-            "n_demos": self.n_recorded,
-            "n_initial": 0,
-            "interventions": 0,
-            "done": self.done,
-            "success": self.success,
-            "direction": direction.tolist() if np.any(direction) else None,
-        }
+        return direction.tolist() if np.any(direction) else None

@@ -12,7 +12,7 @@ The page shows the wrist camera (what the robot's learner sees, drawn larger tha
 a top-down overview of the table (oriented like the wrist image: the robot at the bottom) and names the next
 part to inspect. There is no LfII here: its node space for this task is a VAE latent, built offline by the
 experiment. Finished episodes (64 px wrist images, camera position, parts, actions, key indices) go through the
-crash-safe :class:`EpisodeRecorder` in ``<data>/<task>``.
+crash-safe :class:`EpisodeRecorder` in ``<data>/<task>`` (:class:`MujocoTeleopSession`).
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import numpy as np
 
 from skillweave.core.episode import ACTION, STATE, image_key
 from skillweave.core.validation import InvalidInputError
-from skillweave.data.recorder import INDEX_FILE, EpisodeRecorder
 
+from .mujoco_teleop import MujocoTeleopSession
 from .render import png_data_url
 from .teleop import TASKS, HeldKeys
 
@@ -51,11 +51,8 @@ class HeldInspectionKeys(HeldKeys):
         return k
 
 
-class InspectionTeleopSession:
-    """One tab's inspection teleoperation; same interface as :class:`~skillweave.app.teleop.TeleopSession`.
-
-    Every call must come from one thread: the MuJoCo renderer's GL context lives in the thread that made it.
-    """
+class InspectionTeleopSession(MujocoTeleopSession):
+    """One tab's inspection teleoperation (see the module docstring); the store and frames are the base's."""
 
     def __init__(self, data_dir: Path, task: str = "inspection", seed: int = 0, app_hz: float = 20.0,
                  view_px: int = 160):
@@ -85,25 +82,18 @@ class InspectionTeleopSession:
         self.person = KeyboardInspection(self.keys, step=self.env.config.max_step)
         self.ticks_per_step = max(1, round(app_hz / self.env.config.control_hz))
         self.view_px = int(view_px)
-        self.recorder = EpisodeRecorder(data_dir)
-        index = Path(data_dir) / INDEX_FILE
-        self.n_recorded = len(index.read_text().splitlines()) if index.is_file() else 0
-        self.rng = np.random.default_rng(seed)
-        self.key_seq = -1
-        self.frame_seq = 0
-        self._new_episode()
+        super().__init__(data_dir, seed)
 
-    def _new_episode(self, seed: int | None = None) -> None:
-        self.seed = int(self.rng.integers(2**31)) if seed is None else int(seed)
-        self.obs, self.info = self.env.reset(seed=self.seed)
-        self.recorder.start({"task": self.name, "seed": self.seed, "strategy": "none", "demonstrator": "keyboard",
-                             "moving": self.env.config.moving, "control_hz": self.env.config.control_hz})
-        self.steps = 0
-        self.done = False
-        self.success = False
+    def _start_episode(self) -> None:
         self._since_step = self.ticks_per_step  # a new press moves at once
         self._pressed = False
         self._view: str | None = None
+
+    def _episode_metadata(self) -> dict[str, Any]:
+        return {"demonstrator": "keyboard", "moving": self.env.config.moving, "control_hz": self.env.config.control_hz}
+
+    def _finish_metadata(self) -> dict[str, Any]:
+        return {"n_visited": int(self.obs["n_visited"][0])}
 
     # --- messages ---------------------------------------------------------------------------------
     def set_keys(self, held: list[str], seq: int) -> None:
@@ -113,33 +103,6 @@ class InspectionTeleopSession:
 
     def set_gripper(self, closed: bool, seq: int | None = None) -> None:
         raise InvalidInputError("the inspection task has no gripper (the camera only looks)")
-
-    def set_lfii(self, on: bool) -> None:
-        """Not offered for this task (see the module docstring)."""
-
-    def reset(self, seed: int | None = None) -> None:
-        self.recorder.discard()
-        self._new_episode(seed)
-
-    def finish(self) -> dict[str, Any]:
-        info: dict[str, Any] = {"stored": False, "steps": self.steps}
-        if self.steps:
-            path = self.recorder.finish(success=self.success, length=self.steps,
-                                        n_visited=int(self.obs["n_visited"][0]))
-            self.n_recorded += 1
-            info.update(stored=True, file=path.name, success=self.success, pushed=0)
-        else:
-            self.recorder.discard()
-        self._new_episode()
-        return info
-
-    @property
-    def n_demos(self) -> int:
-        return self.n_recorded
-
-    def close(self) -> None:
-        self.recorder.discard()
-        self.env.close()
 
     # --- the control loop ---------------------------------------------------------------------------
     def step(self) -> bool:
@@ -181,32 +144,16 @@ class InspectionTeleopSession:
             self._view = png_data_url(self._image.fromarray(np.concatenate([wrist, front], axis=1)))
         return self._view
 
-    def frame(self) -> dict[str, Any]:
-        self.frame_seq += 1
+    # --- the frame ----------------------------------------------------------------------------------
+    def _frame_image(self) -> str:
+        return self._render_view()
+
+    def _frame_state(self) -> dict[str, Any]:
         cam = self.obs["eef_pos"]
         k = int(self.obs["n_visited"][0])
+        return {"x": float(cam[0]), "y": float(cam[1]), "z": float(cam[2]), "n_visited": k,
+                "next_part": self._part_names[k] if k < self._n_parts else None}
+
+    def _frame_direction(self) -> list[float] | None:
         idx = self.keys.index()
-        return {
-            "type": "frame",
-            "task": self.name,
-            "seq": self.frame_seq,
-            "ack": self.key_seq,
-            "image": self._render_view(),
-            "state": {"x": float(cam[0]), "y": float(cam[1]), "z": float(cam[2]), "n_visited": k,
-                      "next_part": self._part_names[k] if k < self._n_parts else None},
-            "steps": self.steps,
-            "pushing": False,
-            "push": None,
-            "alignment": None,
-            "trigger_alignment": None,
-            "threshold": 0.0,
-            "strategy": "none",
-            "lfii_on": False,
-            "lfii_ready": False,
-            "n_demos": self.n_recorded,
-            "n_initial": 0,
-            "interventions": 0,
-            "done": self.done,
-            "success": self.success,
-            "direction": None if idx is None else self._key_directions[idx].tolist(),
-        }
+        return None if idx is None else self._key_directions[idx].tolist()

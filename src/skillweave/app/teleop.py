@@ -39,6 +39,26 @@ INTERVENED = "intervened"
 ALIGNMENT = "alignment"
 
 
+def frame_message(*, task: str, seq: int, ack: int, image: str, state: dict[str, Any], steps: int, n_demos: int,
+                  done: bool, success: bool, direction: list[float] | None, pushing: bool = False,
+                  push: list[float] | None = None, alignment: float | None = None,
+                  trigger_alignment: float | None = None, threshold: float = 0.0, strategy: str = "none",
+                  lfii_on: bool = False, lfii_ready: bool = False, n_initial: int = 0,
+                  interventions: int = 0) -> dict[str, Any]:
+    """The ``frame`` message every teleop session streams; the LfII fields default to "no LfII on this page".
+
+    ``ack`` is the last key message applied (the page times key → frame with it); ``image`` a PNG data URL;
+    ``direction`` the commanded unit direction (2 or 3 values) or None while no key is held.
+    """
+    return {
+        "type": "frame", "task": task, "seq": seq, "ack": ack, "image": image, "state": state, "steps": steps,
+        "pushing": pushing, "push": push, "alignment": alignment, "trigger_alignment": trigger_alignment,
+        "threshold": threshold, "strategy": strategy, "lfii_on": lfii_on, "lfii_ready": lfii_ready,
+        "n_demos": n_demos, "n_initial": n_initial, "interventions": interventions, "done": done,
+        "success": success, "direction": direction,
+    }
+
+
 def check_task(name: str) -> str:
     if name not in TASKS:
         raise InvalidInputError(f"unknown task {name!r}; this server has {', '.join(TASKS)}")
@@ -272,26 +292,16 @@ class TeleopSession:
                            [o[:2] for o in self.observations[-300:]], self.last_command, self.last_push)
         self.frame_seq += 1
         a = self.last_alignment
-        return {
-            "type": "frame",
-            "task": self.name,
-            "seq": self.frame_seq,
-            "ack": self.key_seq,
-            "image": png_data_url(img),
-            "state": {"x": float(self.obs[0]), "y": float(self.obs[1]), "n_visited": int(self.obs[2])},
-            "steps": len(self.commands),
-            "pushing": self.last_push is not None,
-            "push": None if self.last_push is None else [float(v) for v in self.last_push],
-            "alignment": None if np.isnan(a) else float(a),
-            "trigger_alignment": self.trigger_alignment,
-            "threshold": float(self.controller.threshold),
-            "strategy": self.controller.strategy.value,
-            "lfii_on": self.lfii_on,
-            "lfii_ready": self.store.lfii_ready,
-            "n_demos": len(self.store.demos),
-            "n_initial": self.cfg.lfii.n_initial,
-            "interventions": self.controller.n_interventions,
-            "done": self.done,
-            "success": self.success,
-            "direction": None if self.keys.direction() is None else EIGHT_DIRECTIONS[self.keys.direction()].tolist(),
-        }
+        k = self.keys.direction()
+        return frame_message(
+            task=self.name, seq=self.frame_seq, ack=self.key_seq, image=png_data_url(img),
+            state={"x": float(self.obs[0]), "y": float(self.obs[1]), "n_visited": int(self.obs[2])},
+            steps=len(self.commands), n_demos=len(self.store.demos), done=self.done, success=self.success,
+            direction=None if k is None else EIGHT_DIRECTIONS[k].tolist(),
+            pushing=self.last_push is not None,
+            push=None if self.last_push is None else [float(v) for v in self.last_push],
+            alignment=None if np.isnan(a) else float(a), trigger_alignment=self.trigger_alignment,
+            threshold=float(self.controller.threshold), strategy=self.controller.strategy.value,
+            lfii_on=self.lfii_on, lfii_ready=self.store.lfii_ready, n_initial=self.cfg.lfii.n_initial,
+            interventions=self.controller.n_interventions,
+        )
