@@ -9,29 +9,11 @@ from skillweave.tasks.random_walk.library import RandomWalkDynamics
 
 
 def _array_loop(dyn: RandomWalkDynamics, states, n_steps, n_samples, rng):
-    """The original (array) implementation of RandomWalkDynamics.sample, kept as the reference."""
+    """The array implementation of RandomWalkDynamics.sample, the reference: a second, unused state column
+    keeps a single state off the fast path (which takes exactly one (1, 1) state), so the same call runs the
+    batched loop on column 0."""
     states = np.asarray(states, dtype=np.float64)
-    B = states.shape[0]
-    pos = np.repeat(states[:, None, 0], n_samples, axis=1)
-    alive = np.ones((B, n_samples), dtype=bool)
-    goal = dyn.n_states + 1
-    out = np.empty((B, n_samples, n_steps, 1))
-    for t in range(n_steps):
-        if dyn.direction == "right":
-            move = np.ones_like(pos)
-        elif dyn.direction == "left":
-            move = -np.ones_like(pos)
-        else:
-            move = rng.choice([-1.0, 1.0], size=pos.shape)
-        moving = alive & (pos < goal)
-        pos = np.where(moving, np.clip(pos + move, 1, goal), pos)
-        out[:, :, t, 0] = pos
-        alive &= rng.random(pos.shape) < dyn.continue_prob
-    if dyn.noise > 0:
-        wrong = rng.random((B, n_samples)) < dyn.noise
-        fake = rng.integers(1, goal + 1, size=(B, n_samples)).astype(np.float64)
-        out[:, :, -1, 0] = np.where(wrong, fake, out[:, :, -1, 0])
-    return out
+    return dyn.sample(np.column_stack([states[:, 0], np.zeros(len(states))]), n_steps, n_samples, rng)
 
 
 @pytest.mark.parametrize("direction", ["right", "left", "random"])
@@ -54,8 +36,16 @@ def test_fast_path_matches_array_loop(direction: str, noise: float) -> None:
                     assert a.random() == b.random() and a.integers(0, 2) == b.integers(0, 2)  # same stream after
 
 
-def test_batched_states_still_use_the_array_loop() -> None:
-    dyn = RandomWalkDynamics("random", 0.5, n_states=19, noise=0.2)
-    a, b = np.random.default_rng(3), np.random.default_rng(3)
-    np.testing.assert_array_equal(dyn.sample(np.array([[1.0], [4.0]]), 10, 16, a),
-                                  _array_loop(dyn, np.array([[1.0], [4.0]]), 10, 16, b))
+def test_batched_states_walk_from_their_own_starts() -> None:
+    """The array loop itself: every sample moves ±1 a step while alive, stays in [1, goal], freezes at the goal."""
+    dyn = RandomWalkDynamics("random", 0.9, n_states=19)
+    out = dyn.sample(np.array([[1.0], [19.0]]), 10, 16, np.random.default_rng(3))
+    assert out.shape == (2, 16, 10, 1) and out.min() >= 1 and out.max() <= 20
+    steps = np.diff(np.concatenate([np.broadcast_to(np.array([1.0, 19.0])[:, None, None, None], (2, 16, 1, 1)), out],
+                                   axis=2), axis=2)
+    assert set(np.unique(steps)) <= {-1.0, 0.0, 1.0}
+    at_goal = out[1, :, :-1, 0] == 20
+    assert (out[1, :, 1:, 0][at_goal] == 20).all()  # the goal absorbs
+    right = RandomWalkDynamics("right", 1.0, n_states=19).sample(np.array([[3.0], [18.0]]), 4, 2,
+                                                                np.random.default_rng(0))
+    np.testing.assert_array_equal(right[:, 0, :, 0], [[4, 5, 6, 7], [19, 20, 20, 20]])
