@@ -10,7 +10,10 @@ goal scorer. Three ways, measured in the same run on the same models:
   steps a torch MLP one state at a time and scores each predicted state separately.
 
 Then the two model families behind the composer's one ``Dynamics`` contract, idle and under a background
-CPU load started by this script: one busy process on every core but one (``--load-procs``). The question
+CPU load started by this script: one busy process on every core but one (``--load-procs``), pinned to
+the last cores while the deciding process is pinned to the others (``--no-pin``: both left to the
+scheduler; spinners inherit this process's niceness, so under ``nice -n 19`` an unpinned spinner can share
+the decision's core at equal priority and a decision waits for its slice). The question
 the load answers is whether a decision's latency depends on *other* load (issue 15: torch's default threads
 stall behind a busy core); a spinner on every core would also take CPU time from the decision itself, which
 on a 2-core machine puts it at 1.5-2x idle whatever the code does. The composer decides with one inference
@@ -23,12 +26,13 @@ thread (``ComposerConfig.inference_threads``); torch's default thread count is m
 Each figure is the median wall time of ``--reps`` decisions; ``*_cpu_ms`` beside it is the median CPU time
 of the deciding thread (less sensitive to other processes on a shared machine).
 
-    python benchmarks/bench_composer.py [--json FILE] [--reps 200] [--load-procs N]
+    python benchmarks/bench_composer.py [--json FILE] [--reps 200] [--load-procs N] [--no-pin]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -132,32 +136,66 @@ def _time_cpu(fn, reps: int) -> tuple[float, float]:
     return statistics.median(wall) * 1e-6, statistics.median(cpu) * 1e-6
 
 
-def _spin(stop) -> None:
+def _spin(stop, core: int | None) -> None:
+    if core is not None:
+        os.sched_setaffinity(0, {core})
     x = 0
     while not stop.is_set():
         x += 1
 
 
 class _Load:
-    """``n`` busy processes for the duration of a ``with`` block."""
+    """``n`` busy processes for the duration of a ``with`` block.
 
-    def __init__(self, n: int) -> None:
+    With ``pin`` (and ``os.sched_setaffinity``) the spinners are pinned to the last ``n`` cores this process
+    may use and this process (the deciding thread) to the others while the block runs, so the load is *other*
+    load, on cores the decision does not use, the case issue 15 asks about. Unpinned, the scheduler may put a
+    spinner of the same niceness on the decision's core and a 1-3 ms decision then waits for its time slice.
+    """
+
+    def __init__(self, n: int, pin: bool = True) -> None:
         self.n = n
+        cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+        self.pin = pin and 0 < n < len(cores)
+        self.all_cores = set(cores)
+        self.load_cores = cores[len(cores) - n :] if self.pin else []
+        self.decide_cores = sorted(set(cores) - set(self.load_cores)) if self.pin else cores
 
     def __enter__(self) -> _Load:
         import multiprocessing as mp
 
         self.stop = mp.Event()
-        self.procs = [mp.Process(target=_spin, args=(self.stop,), daemon=True) for _ in range(self.n)]
+        cores = self.load_cores or [None] * self.n
+        self.procs = [mp.Process(target=_spin, args=(self.stop, c), daemon=True) for c in cores]
         for p in self.procs:
             p.start()
+        if self.pin:
+            os.sched_setaffinity(0, self.decide_cores)
         time.sleep(0.5)
         return self
 
+    def unpinned(self) -> contextlib.AbstractContextManager[None]:
+        """Within the block this process may use every core again (the spinners stay where they are)."""
+        return _affinity(self.all_cores if self.pin else None)
+
     def __exit__(self, *_) -> None:
+        if self.pin:
+            os.sched_setaffinity(0, self.all_cores)
         self.stop.set()
         for p in self.procs:
             p.join()
+
+
+@contextlib.contextmanager
+def _affinity(cores: set[int] | None):
+    before = os.sched_getaffinity(0) if cores is not None else None
+    if cores is not None:
+        os.sched_setaffinity(0, cores)
+    try:
+        yield
+    finally:
+        if before is not None:
+            os.sched_setaffinity(0, before)
 
 
 def main() -> None:
@@ -166,6 +204,8 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=200)
     ap.add_argument("--load-procs", type=int, default=max(1, (os.cpu_count() or 1) - 1),
                     help="busy processes of the background load (default: one per core but one)")
+    ap.add_argument("--no-pin", action="store_true",
+                    help="leave the load and the decision to the scheduler (default: load pinned to the last cores)")
     args = ap.parse_args()
     torch.set_num_threads(1)
 
@@ -192,12 +232,13 @@ def main() -> None:
     step_cpu = _time_cpu(lambda: vec.decide(state, rng), args.reps)[1]
     outcome_ms, outcome_cpu = _time_cpu(lambda: out_c.decide(state, rng), args.reps)
     load_start = os.getloadavg()[0]
-    with _Load(args.load_procs):
+    with (load := _Load(args.load_procs, pin=not args.no_pin)):
         step_loaded, step_cpu_loaded = _time_cpu(lambda: vec.decide(state, rng), args.reps)
         outcome_loaded, outcome_cpu_loaded = _time_cpu(lambda: out_c.decide(state, rng), args.reps)
-        torch.set_num_threads(os.cpu_count() or 1)  # torch's default: one thread per core
-        default_loaded = _time(lambda: default.decide(state, rng), args.reps)
-        torch.set_num_threads(1)
+        with load.unpinned():  # torch's default: one thread per core, on every core, one of them busy
+            torch.set_num_threads(os.cpu_count() or 1)
+            default_loaded = _time(lambda: default.decide(state, rng), args.reps)
+            torch.set_num_threads(1)
     out = {
         "step_ms": vec_ms,
         "outcome_ms": outcome_ms,
@@ -208,7 +249,8 @@ def main() -> None:
         "outcome_cpu_ms": outcome_cpu,
         "step_cpu_ms_loaded": step_cpu_loaded,
         "outcome_cpu_ms_loaded": outcome_cpu_loaded,
-        "load": {"procs": args.load_procs, "cpu_count": os.cpu_count(), "loadavg_1min_before": load_start,
+        "load": {"procs": args.load_procs, "cpu_count": os.cpu_count(), "load_cores": load.load_cores,
+                 "decide_cores": load.decide_cores, "niceness": os.nice(0), "loadavg_1min_before": load_start,
                  "loadavg_1min_after": os.getloadavg()[0]},
         "setting": {"skills": N_SKILLS, "horizon": HORIZON, "samples": SAMPLES, "latent": LATENT},
         "vectorised_ms": vec_ms,

@@ -118,20 +118,33 @@ class MLPDynamics:
         b, n_m = states.shape[0], len(models)
         n_l = len(m0.weights)
         arr = stacked("mlp", models, MLPDynamics._arrays)
-        ws, bs = arr[:n_l], [a[:, None, :] for a in arr[n_l : 2 * n_l]]  # (M, in, out), (M, 1, out)
+        ws = arr[:n_l]  # (M, in, out)
         mean_in, std_in, scale = (a[:, None, :] for a in arr[2 * n_l :])
-        x = np.broadcast_to(np.repeat(states, n_samples, axis=0), (n_m, b * n_samples, d)).copy()
         n = b * n_samples
+        # Every buffer of the roll-out is allocated once per call and written in place: the biases expanded to
+        # (M, N, out) (a contiguous add is ~2x faster than a broadcast one at these sizes), one activation
+        # buffer per layer, the noise term. Each operation is the one of the plain formulation, so the
+        # draws and the arithmetic are unchanged bit for bit.
+        bs = [np.broadcast_to(a[:, None, :], (n_m, n, a.shape[-1])).copy() for a in arr[n_l : 2 * n_l]]
+        hs = [np.empty((n_m, n, w.shape[-1]), np.float32) for w in ws]
+        h_in = np.empty((n_m, n, d), np.float32)
+        step = np.empty((n_m, n, d), np.float32)
         out = np.empty((n_steps, n_m, n, d), np.float32)
+        x = np.broadcast_to(np.repeat(states, n_samples, axis=0), (n_m, n, d))
+        # With K = 1 nothing else is drawn between the steps' noise, and a Generator's float32 normals are one
+        # stream whatever the call sizes: one call draws every step's noise.
+        eps_all = rng.standard_normal((n_steps, n_m, n, d), dtype=np.float32) if k == 1 else None
         for t in range(n_steps):
-            h = (x - mean_in) / std_in
+            np.subtract(x, mean_in, out=h_in)
+            h = np.divide(h_in, std_in, out=h_in)
             for i in range(n_l):
-                h = np.matmul(h, ws[i])
+                h = np.matmul(h, ws[i], out=hs[i])
                 h += bs[i]
                 if i < n_l - 1:
                     np.tanh(h, out=h)
             if k == 1:
                 mu, log_std = h[..., 1 : 1 + d], h[..., 1 + d :]
+                eps = eps_all[t]  # type: ignore[index]
             else:
                 logits = h[..., :k]
                 comp = np.argmax(logits + rng.gumbel(size=logits.shape).astype(np.float32), axis=-1)  # (M, N)
@@ -140,9 +153,11 @@ class MLPDynamics:
                 sel = comp[..., None, None]
                 mu = np.take_along_axis(mus, sel, axis=2)[:, :, 0]
                 log_std = np.take_along_axis(lss, sel, axis=2)[:, :, 0]
-            eps = rng.standard_normal((n_m, n, d), dtype=np.float32)
+                eps = rng.standard_normal((n_m, n, d), dtype=np.float32)
             # x + (mu + σ ε) · scale, evaluated in place into this step's slot
-            step = np.exp(np.minimum(np.maximum(log_std, LOG_STD_MIN), LOG_STD_MAX))
+            np.maximum(log_std, LOG_STD_MIN, out=step)
+            np.minimum(step, LOG_STD_MAX, out=step)
+            np.exp(step, out=step)
             step *= eps
             step += mu
             step *= scale
