@@ -80,9 +80,9 @@ class ComposerConfig:
             nothing is excluded outright.
         stall_radius: Euclidean radius in planning-state units within which a predicted end counts as a
             plateau state.
-        inference_threads: torch/BLAS threads while deciding (``None``: leave them). One thread keeps a
-            decision's latency independent of other load on the machine (measured in
-            ``benchmarks/bench_composer.py``).
+        inference_threads: torch and BLAS threads while deciding (``None``: leave them). One thread keeps a
+            decision's latency independent of other load on the machine and its result independent of the
+            machine's core count (measured in ``benchmarks/bench_composer.py``; see :class:`inference_threads`).
     """
 
     horizon: int = 10
@@ -647,38 +647,67 @@ def _is_batchable(dyn: Any) -> bool:
 
 
 def _threads_differ(n: int | None) -> bool:
-    """Whether :class:`inference_threads` would change anything: torch imported with another count."""
+    """Whether :class:`inference_threads` would change anything: torch imported with another count, or a
+    BLAS library (NumPy's OpenBLAS) running another count."""
     if n is None:
         return False
     torch = sys.modules.get("torch")
-    return torch is not None and torch.get_num_threads() != n
+    if torch is not None and torch.get_num_threads() != n:
+        return True
+    return any(lib.get_num_threads() != n for lib in _blas_libraries())
+
+
+_BLAS: list[Any] | None = None
+
+
+def _blas_libraries() -> list[Any]:
+    """threadpoolctl's controllers of the BLAS libraries loaded (NumPy's OpenBLAS), found once: listing them
+    scans every loaded shared library (~2 ms); a get/set of their thread count afterwards is ~1 µs."""
+    global _BLAS
+    if _BLAS is None:
+        try:
+            from threadpoolctl import ThreadpoolController
+        except ImportError:  # (a dependency of scikit-learn; without it BLAS keeps its threads)
+            _BLAS = []
+        else:
+            _BLAS = [lib for lib in ThreadpoolController().lib_controllers if lib.user_api == "blas"]
+    return _BLAS
 
 
 class inference_threads:
-    """Within the block torch (if imported) uses ``n`` threads; ``None`` leaves them as they are. (NumPy's
-    small matmuls in the models run single-threaded anyway.)"""
+    """Within the block torch (if imported) and the BLAS libraries NumPy calls use ``n`` threads; ``None``
+    leaves them as they are.
+
+    BLAS matters as much as torch: OpenBLAS splits a product as small as one outcome-model layer
+    (1 × 64 @ 64 × 606 per member) over its default one-thread-per-core, and under load elsewhere that
+    product waits for the busy core (``benchmarks/bench_composer.py``). How it is split also changes the
+    float sums, so with a fixed count a decision is the same whatever the machine's core count."""
 
     def __init__(self, n: int | None) -> None:
         self.n = n
         self._torch: int | None = None
-        self._pool: Any = None
+        self._blas: list[tuple[Any, int]] = []
 
     def __enter__(self) -> None:
         if self.n is None:
             return
-        import sys
-
         torch = sys.modules.get("torch")
         if torch is not None and torch.get_num_threads() != self.n:
             self._torch = torch.get_num_threads()
             torch.set_num_threads(self.n)
+        for lib in _blas_libraries():
+            k = lib.get_num_threads()
+            if k != self.n:
+                self._blas.append((lib, k))
+                lib.set_num_threads(self.n)
 
     def __exit__(self, *_: Any) -> None:
         if self._torch is not None:
-            import sys
-
             sys.modules["torch"].set_num_threads(self._torch)
             self._torch = None
+        for lib, k in self._blas:
+            lib.set_num_threads(k)
+        self._blas = []
 
 
 class ActivationRun:
