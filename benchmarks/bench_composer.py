@@ -148,7 +148,7 @@ class _Load:
     """``n`` busy processes for the duration of a ``with`` block.
 
     With ``pin`` (and ``os.sched_setaffinity``) the spinners are pinned to the last ``n`` cores this process
-    may use and this process (the deciding thread) to the others while the block runs, so the load is *other*
+    may use and the calling (deciding) thread to the others while the block runs, so the load is *other*
     load, on cores the decision does not use, the case issue 15 asks about. Unpinned, the scheduler may put a
     spinner of the same niceness on the decision's core and a 1-3 ms decision then waits for its time slice.
     """
