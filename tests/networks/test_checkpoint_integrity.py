@@ -146,11 +146,11 @@ def _mlp_with_stats(d: Path, **stats: np.ndarray) -> Path:
 @pytest.mark.parametrize(
     ("stats", "match"),
     [
-        ({"in_mean": np.zeros(1, np.float32)}, r"in_mean of shape \(3,\), model\.safetensors has \(1,\)"),
-        ({"in_std": np.ones(1, np.float32)}, r"in_std of shape \(3,\)"),
-        ({"out_scale": np.full(1, 0.1, np.float32)}, r"out_scale of shape \(3,\)"),
-        ({"in_std": np.array([1, 0, 1], np.float32)}, r"in_std in model\.safetensors must be > 0"),
-        ({"out_scale": np.array([0.1, -0.1, 0.1], np.float32)}, r"out_scale .* must be > 0"),
+        ({"in_mean": np.zeros(1, np.float32)}, r"normalization\.json: in_mean must be 3 finite values, got \[0\.0\]"),
+        ({"in_std": np.ones(1, np.float32)}, r"in_std must be 3 finite values > 0"),
+        ({"out_scale": np.full(1, 0.1, np.float32)}, r"out_scale must be 3 finite values > 0"),
+        ({"in_std": np.array([1, 0, 1], np.float32)}, r"normalization\.json: in_std must be 3 finite values > 0"),
+        ({"out_scale": np.array([0.1, -0.1, 0.1], np.float32)}, r"out_scale must be .* > 0"),
     ],
 )
 def test_mlp_dynamics_rejects_misshaped_or_zero_stats(tmp_path, stats, match):

@@ -10,10 +10,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from skillweave.core.interfaces import OutcomeStatus
+from skillweave.core.interfaces import OutcomeStatus, StateSpec
 from skillweave.core.skill import SkillStatus
 from skillweave.core.validation import InvalidInputError
 
@@ -124,16 +125,37 @@ class Activations:
                    np.concatenate([a.seeds for a in parts]) if parts else np.zeros(0, np.int64))
 
     # -- persistence -------------------------------------------------------------------------------------
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """The stored layout: ``states`` (Σ(T_i + 1), d) paths concatenated, ``lengths`` (N,), ``status`` (N,),
+        ``seeds`` (N,)."""
+        lengths = np.array([len(p) for p in self.paths], np.int64)
+        flat = np.concatenate(self.paths) if self.paths else np.zeros((0, 1))
+        return {"states": flat, "lengths": lengths, "status": self.status, "seeds": self.seeds}
+
+    @classmethod
+    def from_arrays(cls, t: dict[str, np.ndarray], where: str) -> Activations:
+        """Inverse of :meth:`to_arrays`; missing arrays or lengths that do not add up to the states are an
+        :class:`InvalidInputError` naming ``where``."""
+        missing = {"states", "lengths", "status", "seeds"} - set(t)
+        if missing:
+            raise InvalidInputError(f"{where}: activations file lacks {sorted(missing)}")
+        lengths = t["lengths"]
+        if lengths.ndim != 1 or t["states"].ndim != 2 or lengths.sum() != len(t["states"]) or (lengths < 1).any():
+            raise InvalidInputError(f"{where}: path lengths {lengths.sum()} do not match {len(t['states'])} states")
+        paths = np.split(t["states"], np.cumsum(lengths)[:-1]) if len(lengths) else []
+        try:
+            return cls(list(paths), t["status"], t["seeds"])
+        except InvalidInputError as e:
+            raise InvalidInputError(f"{where}: {e}") from e
+
     def save(self, path: str | Path) -> Path:
-        """Write one safetensors file (paths concatenated, with their lengths)."""
+        """Write one safetensors file (:meth:`to_arrays`)."""
         from safetensors.numpy import save_file
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        lengths = np.array([len(p) for p in self.paths], np.int64)
-        flat = np.concatenate(self.paths) if self.paths else np.zeros((0, 1))
         tmp = path.with_suffix(path.suffix + ".tmp")
-        save_file({"states": flat, "lengths": lengths, "status": self.status, "seeds": self.seeds}, str(tmp))
+        save_file(self.to_arrays(), str(tmp))
         tmp.replace(path)
         return path
 
@@ -146,14 +168,16 @@ class Activations:
             t = load_file(str(path))
         except (SafetensorError, OSError) as e:
             raise InvalidInputError(f"{path}: not a readable activations file ({e})") from e
-        missing = {"states", "lengths", "status", "seeds"} - set(t)
-        if missing:
-            raise InvalidInputError(f"{path}: activations file lacks {sorted(missing)}")
-        lengths = t["lengths"]
-        if lengths.sum() != len(t["states"]) or (lengths < 1).any():
-            raise InvalidInputError(f"{path}: path lengths {lengths.sum()} do not match {len(t['states'])} states")
-        paths = np.split(t["states"], np.cumsum(lengths)[:-1]) if len(lengths) else []
-        return cls(list(paths), t["status"], t["seeds"])
+        return cls.from_arrays(t, str(path))
+
+
+def spec_from_json(doc: Any, where: str) -> StateSpec:
+    """The :class:`StateSpec` a model's ``config.json`` stores (``spec``); a malformed one is an
+    :class:`InvalidInputError` naming ``where``."""
+    try:
+        return StateSpec.from_json(doc)
+    except (KeyError, TypeError, ValueError, AttributeError, InvalidInputError) as e:
+        raise InvalidInputError(f"{where}: 'spec' is not a state spec {{dim, binary, categorical}} ({e!r})") from e
 
 
 def save_activation_log(log: dict[str, Activations], folder: str | Path) -> Path:

@@ -13,7 +13,6 @@ from __future__ import annotations
 import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +21,7 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.dynamics.stacking import stacked
-from skillweave.networks.checkpoint import load_checkpoint, save_checkpoint
+from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData
 from skillweave.networks.training import TrainReport, train_minibatch
 
 LOG_STD_MIN, LOG_STD_MAX = -7.0, 2.0
@@ -48,7 +47,7 @@ class DynamicsTrainConfig:
     seed: int = 0
 
 
-class MLPDynamics:
+class MLPDynamics(Checkpointable, kind="MLPDynamics"):
     """Learned stochastic forward model over d-dim planning states; implements ``BatchableDynamics``.
 
     Random initialisation by default (useful for benchmarks); :meth:`fit` trains it on one skill's own
@@ -255,56 +254,29 @@ class MLPDynamics:
         mod.export(self)
         return self.report
 
-    # -- persistence ------------------------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` (weights and normalisation)."""
+    # -- persistence: Checkpointable --------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """The sizes, the layers' weights and biases, and the input / output statistics (normalisation)."""
         # torch.tensor copies: arrays stacked for inference are read-only, which torch.from_numpy warns about
         t = {f"w{i}": torch.tensor(w) for i, w in enumerate(self.weights)}
         t |= {f"b{i}": torch.tensor(b) for i, b in enumerate(self.biases)}
-        t |= {
-            "in_mean": torch.tensor(self.in_mean),
-            "in_std": torch.tensor(self.in_std),
-            "out_scale": torch.tensor(self.out_scale),
-        }
-        cfg = {
-            "latent_dim": self.latent_dim,
-            "hidden": self.hidden,
-            "n_layers": self.n_layers,
-            "n_mixtures": self.n_mixtures,
-        }
-        return save_checkpoint(directory, "MLPDynamics", cfg, t)
+        norm = {k: getattr(self, k).tolist() for k in ("in_mean", "in_std", "out_scale")}
+        cfg = {"latent_dim": self.latent_dim, "hidden": self.hidden, "n_layers": self.n_layers,
+               "n_mixtures": self.n_mixtures}
+        return CheckpointData(cfg, t, norm)
 
     @classmethod
-    def load(cls, directory: str | Path) -> MLPDynamics:
-        """Load a model written by :meth:`save`; a config that does not match the weights is an error."""
-        meta, t = load_checkpoint(directory, "MLPDynamics")
-        m = cls(**meta)
-        for name, ref in [(f"w{i}", w) for i, w in enumerate(m.weights)] + [
-            (f"b{i}", b) for i, b in enumerate(m.biases)
-        ]:
-            if name not in t or tuple(t[name].shape) != ref.shape:
-                got = tuple(t[name].shape) if name in t else "missing"
-                raise InvalidInputError(
-                    f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
-                    f"{ref.shape}, model.safetensors has {got}"
-                )
-        # A (1,)-shaped stat would broadcast over every dimension and silently mispredict.
-        for name in ("in_mean", "in_std", "out_scale"):
-            got = tuple(t[name].shape) if name in t else "missing"
-            if got != (m.latent_dim,):
-                raise InvalidInputError(
-                    f"MLPDynamics checkpoint {directory}: config.json implies {name} of shape "
-                    f"({m.latent_dim},), model.safetensors has {got}"
-                )
-        for name in ("in_std", "out_scale"):
-            if not bool((t[name] > 0).all()):
-                raise InvalidInputError(
-                    f"MLPDynamics checkpoint {directory}: {name} in model.safetensors must be > 0, "
-                    f"min is {float(t[name].min())}"
-                )
-        m.weights = [t[f"w{i}"].numpy() for i in range(len(m.weights))]
-        m.biases = [t[f"b{i}"].numpy() for i in range(len(m.biases))]
-        m.in_mean, m.in_std, m.out_scale = (t[k].numpy() for k in ("in_mean", "in_std", "out_scale"))
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> MLPDynamics:
+        """Every layer's shape and every statistic is checked against the sizes in ``config.json``."""
+        m = checkpoint.settings(cls, key=None)
+        m.weights = [checkpoint.tensor(f"w{i}", w.shape).numpy() for i, w in enumerate(m.weights)]
+        m.biases = [checkpoint.tensor(f"b{i}", b.shape).numpy() for i, b in enumerate(m.biases)]
+        # a (1,)-shaped statistic would broadcast over every dimension and silently mispredict
+        d = m.latent_dim
+        m.in_mean = checkpoint.stat("in_mean", d)
+        m.in_std, m.out_scale = (checkpoint.stat(k, d, positive=True) for k in ("in_std", "out_scale"))
         return m
 
 

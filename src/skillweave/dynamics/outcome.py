@@ -18,13 +18,13 @@ one matmul per layer — a composer decision stays well under a millisecond.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
 import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,9 +33,9 @@ from torch import nn
 
 from skillweave.core.interfaces import OutcomeSample, StateSpec
 from skillweave.core.validation import InvalidInputError
-from skillweave.dynamics.activations import Activations
+from skillweave.dynamics.activations import Activations, spec_from_json
 from skillweave.dynamics.stacking import stacked
-from skillweave.networks.checkpoint import load_model, save_model
+from skillweave.networks.checkpoint import CONFIG_FILE, Checkpoint, Checkpointable, CheckpointData
 from skillweave.networks.training import TrainReport, train_minibatch
 
 N_STATUS = 3
@@ -101,7 +101,7 @@ class _Layout:
         return np.concatenate(parts, 1)
 
 
-class MLPOutcomeModel:
+class MLPOutcomeModel(Checkpointable, kind="MLPOutcomeModel"):
     """Outcome model of one skill over d-dim planning states with mixed (continuous/binary/categorical) dims.
 
     Implements the :class:`~skillweave.core.interfaces.OutcomeModel` and ``BatchableDynamics`` contracts.
@@ -350,35 +350,28 @@ class MLPOutcomeModel:
             if not (np.isclose(v, np.rint(v)).all() and (v >= 0).all() and (v <= n - 1).all()):
                 raise InvalidInputError(f"categorical dimension {i} of the {what} states is not a code in 0..{n - 1}")
 
-    # -- persistence -------------------------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
+    # -- persistence: Checkpointable --------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """Settings and state spec, the members' stacked weights, the input and change statistics."""
         # torch.tensor copies: arrays stacked for inference are read-only, which torch.from_numpy warns about
         t = {f"w{i}": torch.tensor(w) for i, w in enumerate(self.weights)}
         t |= {f"b{i}": torch.tensor(b) for i, b in enumerate(self.biases)}
-        norm = {"in_mean": self.in_mean.tolist(), "in_std": self.in_std.tolist(),
-                "delta_mean": self.delta_mean.tolist(), "delta_scale": self.delta_scale.tolist()}
-        return save_model(directory, "MLPOutcomeModel", self.config, t, norm, spec=self.spec.to_json())
+        norm = {k: getattr(self, k).tolist() for k in ("in_mean", "in_std", "delta_mean", "delta_scale")}
+        return CheckpointData({"config": dataclasses.asdict(self.config), "spec": self.spec.to_json()}, t, norm)
 
     @classmethod
-    def load(cls, directory: str | Path) -> MLPOutcomeModel:
-        """Load a :meth:`save` checkpoint; every tensor and statistic is checked against the config."""
-        config, extra, t, norm = load_model(directory, "MLPOutcomeModel", OutcomeConfig)
-        m = cls(StateSpec.from_json(extra["spec"]), config)
-        named = [(f"w{i}", w) for i, w in enumerate(m.weights)] + [(f"b{i}", b) for i, b in enumerate(m.biases)]
-        for name, ref in named:
-            if name not in t or tuple(t[name].shape) != ref.shape:
-                got = tuple(t[name].shape) if name in t else "missing"
-                raise InvalidInputError(f"{directory}: config implies {name} of shape {ref.shape}, weights have {got}")
-        m.weights = [t[f"w{i}"].numpy() for i in range(len(m.weights))]
-        m.biases = [t[f"b{i}"].numpy() for i in range(len(m.biases))]
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> MLPOutcomeModel:
+        """Every tensor and statistic is checked against the settings and the spec's dimensions."""
+        spec = spec_from_json(checkpoint.config.get("spec"), str(checkpoint.directory / CONFIG_FILE))
+        m = cls(spec, checkpoint.settings(OutcomeConfig))
+        m.weights = [checkpoint.tensor(f"w{i}", w.shape).numpy() for i, w in enumerate(m.weights)]
+        m.biases = [checkpoint.tensor(f"b{i}", b.shape).numpy() for i, b in enumerate(m.biases)]
         n_in, n_c = m.layout.n_in, len(m.layout.cont)
-        for key, n in (("in_mean", n_in), ("in_std", n_in), ("delta_mean", n_c), ("delta_scale", n_c)):
-            v = np.asarray(norm.get(key, []), np.float32)
-            positive = key in ("in_std", "delta_scale")
-            if v.shape != (n,) or not np.isfinite(v).all() or (positive and (v <= 0).any()):
-                raise InvalidInputError(f"{directory}/normalization.json: {key} must be {n} finite values"
-                                        f"{' > 0' if positive else ''}, got {v.tolist()[:6]}")
-            setattr(m, key, v)
+        m.in_mean, m.in_std = checkpoint.stat("in_mean", n_in), checkpoint.stat("in_std", n_in, positive=True)
+        m.delta_mean = checkpoint.stat("delta_mean", n_c)
+        m.delta_scale = checkpoint.stat("delta_scale", n_c, positive=True)
         return m
 
 

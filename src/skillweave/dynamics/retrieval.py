@@ -13,20 +13,16 @@ and duration, it is an outcome model too.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
+import torch
 
 from skillweave.core.interfaces import OutcomeSample, StateSpec
 from skillweave.core.validation import InvalidInputError
-from skillweave.dynamics.activations import Activations
-
-CONFIG = "config.json"
-DATA = "activations.safetensors"
+from skillweave.dynamics.activations import Activations, spec_from_json
+from skillweave.networks.checkpoint import CONFIG_FILE, WEIGHTS_FILE, Checkpoint, Checkpointable, CheckpointData
 
 
-class RetrievalModel:
+class RetrievalModel(Checkpointable, kind="RetrievalModel"):
     """k-nearest-start retrieval of one skill's recorded activations (``Dynamics`` and ``OutcomeModel``).
 
     Args:
@@ -90,22 +86,24 @@ class RetrievalModel:
         pick = self._neighbours(states, min(self.k, len(self.starts)), np.random.default_rng(0))
         return np.stack([(self.status[pick] == c).mean(1) for c in range(3)], 1)
 
-    # -- persistence -------------------------------------------------------------------------------------
-    def save(self, directory: str | Path) -> Path:
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
-        self.activations.save(d / DATA)
-        (d / CONFIG).write_text(json.dumps({"kind": "RetrievalModel", "n_phases": self.n_phases, "k": self.k,
-                                            "spec": self.spec.to_json()}, indent=2))
-        return d
+    # -- persistence: Checkpointable --------------------------------------------------------------------
+    def checkpoint_data(self) -> CheckpointData:
+        """``n_phases``, ``k`` and the spec; the recorded activations (:meth:`Activations.to_arrays`) as tensors."""
+        t = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in self.activations.to_arrays().items()}
+        return CheckpointData({"n_phases": self.n_phases, "k": self.k, "spec": self.spec.to_json()}, t)
 
     @classmethod
-    def load(cls, directory: str | Path) -> RetrievalModel:
-        d = Path(directory)
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> RetrievalModel:
+        """The activations must add up and match the spec's dimension; the settings must be integers."""
+        cfg, where = checkpoint.config, checkpoint.directory / CONFIG_FILE
+        for key in ("n_phases", "k"):
+            if not isinstance(cfg.get(key), int) or isinstance(cfg.get(key), bool):
+                raise InvalidInputError(f"{where}: setting {key!r} of a RetrievalModel must be int, "
+                                        f"got {cfg.get(key)!r}")
+        spec = spec_from_json(cfg.get("spec"), str(where))
+        acts = Activations.from_arrays({k: v.numpy() for k, v in checkpoint.tensors.items()},
+                                       str(checkpoint.directory / WEIGHTS_FILE))
         try:
-            cfg = json.loads((d / CONFIG).read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise InvalidInputError(f"{d / CONFIG}: not a readable retrieval model config ({e})") from e
-        if cfg.get("kind") != "RetrievalModel":
-            raise InvalidInputError(f"{d / CONFIG} holds a {cfg.get('kind')!r}, expected a 'RetrievalModel'")
-        return cls(Activations.load(d / DATA), int(cfg["n_phases"]), int(cfg["k"]), StateSpec.from_json(cfg["spec"]))
+            return cls(acts, cfg["n_phases"], cfg["k"], spec)
+        except InvalidInputError as e:
+            raise InvalidInputError(f"RetrievalModel checkpoint {checkpoint.directory}: {e}") from e

@@ -18,9 +18,9 @@ last and atomically: it is the commit point of a save.
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import importlib
+import inspect
 import json
 import os
 import warnings
@@ -154,30 +154,6 @@ def load_state_strict(module: nn.Module, tensors: dict[str, torch.Tensor], where
     module.load_state_dict(sub)
 
 
-def save_model(
-    directory: str | Path, kind: str, config: Any, tensors: dict[str, torch.Tensor], normalization: Any, **extra: Any
-) -> Path:
-    """Checkpoint a model with a dataclass ``config``: ``config.json`` (config + ``extra``),
-    ``model.safetensors``, and its JSON-able ``normalization`` stats in ``normalization.json`` beside them
-    (the :class:`Checkpointable` layout, for models not yet on the base)."""
-    return write_checkpoint(directory, kind, CheckpointData({"config": dataclasses.asdict(config), **extra},
-                                                            tensors, normalization))
-
-
-def load_model(
-    directory: str | Path, kind: str, config_cls: type[C]
-) -> tuple[C, dict[str, Any], dict[str, torch.Tensor], Any]:
-    """Read a :func:`save_model` checkpoint: ``(config, extra, tensors, normalization)``.
-
-    Unknown or missing config fields, a missing, corrupt or changed ``normalization.json`` raise
-    InvalidInputError; the stats' contents are checked by the model (``FeatureNormalizer.from_dict``).
-    """
-    ckpt = open_checkpoint(directory, kind, normalization=True)
-    config = ckpt.settings(config_cls)
-    extra = {k: v for k, v in ckpt.config.items() if k != "config"}
-    return config, extra, ckpt.tensors, ckpt.normalization
-
-
 # -- the one contract: Checkpointable + a kind registry ----------------------------------------------------
 @dataclass
 class CheckpointData:
@@ -206,14 +182,24 @@ class Checkpoint:
 
     def settings(self, config_cls: type[C], key: str | None = "config") -> C:
         """``config_cls(**config[key])`` (``key=None``: the whole top-level config); unknown or missing
-        settings are an :class:`InvalidInputError` naming ``config.json``."""
+        settings, a value of the wrong JSON type (``"hidden": "64"``) and a value the class rejects are an
+        :class:`InvalidInputError` naming ``config.json`` (and the setting, where it is one)."""
+        where = f"{self.directory / CONFIG_FILE}" + ("" if key is None else f" [{key!r}]")
         raw = self.config if key is None else self.config.get(key)
+        if not isinstance(raw, dict):
+            raise InvalidInputError(f"{where}: the {self.kind}'s settings must be a JSON object, got {raw!r:.60}")
+        for name, value in raw.items():
+            allowed = _json_types(_annotations(config_cls).get(name))
+            if allowed is None:
+                continue
+            if not isinstance(value, allowed) or (isinstance(value, bool) and bool not in allowed):
+                kinds = " or ".join(sorted({t.__name__ for t in allowed}))
+                raise InvalidInputError(f"{where}: setting {name!r} of a {self.kind} must be {kinds}, "
+                                        f"got {value!r:.60}")
         try:
-            return config_cls(**raw)  # type: ignore[arg-type]
-        except (TypeError, KeyError) as e:
-            raise InvalidInputError(
-                f"{self.directory / CONFIG_FILE} has unknown or missing settings (a {self.kind}): {e}"
-            ) from e
+            return config_cls(**raw)
+        except (TypeError, KeyError, ValueError, InvalidInputError) as e:
+            raise InvalidInputError(f"{where} has unknown, missing or invalid settings (a {self.kind}): {e}") from e
 
     def tensor(self, name: str, shape: tuple[int, ...]) -> torch.Tensor:
         """Tensor ``name`` of ``model.safetensors``, which must have ``shape`` (what the config implies)."""
@@ -236,6 +222,42 @@ class Checkpoint:
         return v
 
 
+
+def _annotations(cls: type) -> dict[str, Any]:
+    """Parameter annotations of ``cls(...)`` (strings under ``from __future__ import annotations``)."""
+    try:
+        params = inspect.signature(cls).parameters
+    except (TypeError, ValueError):
+        return {}
+    return {n: p.annotation for n, p in params.items() if p.annotation is not inspect.Parameter.empty}
+
+
+_JSON_TYPES: dict[str, tuple[type, ...]] = {
+    "int": (int,), "float": (int, float), "str": (str,), "bool": (bool,), "None": (type(None),),
+    "tuple": (list, tuple), "list": (list, tuple), "dict": (dict,),
+}
+
+
+def _json_types(annotation: Any) -> tuple[type, ...] | None:
+    """The JSON value types a setting annotated ``annotation`` may hold; ``None``: not checked (any
+    annotation other than unions of int, float, str, bool, None, tuple/list[...] and dict[...])."""
+    if not isinstance(annotation, str):
+        return None
+    out: list[type] = []
+    top, depth = [""], 0
+    for ch in annotation:  # split on the top-level "|" only (not inside dict[str, int | None])
+        depth += (ch == "[") - (ch == "]")
+        if ch == "|" and depth == 0:
+            top.append("")
+        else:
+            top[-1] += ch
+    for part in top:
+        base = part.strip().split("[", 1)[0]
+        if base not in _JSON_TYPES:
+            return None
+        out += _JSON_TYPES[base]
+    return tuple(out)
+
 _KINDS: dict[str, type] = {}
 #: Kinds the library defines, by ``module:class``: :func:`load_checkpoint` imports a kind's module on first use,
 #: so a checkpoint loads in a process that has not imported its model yet.
@@ -249,6 +271,7 @@ BUILTIN_KINDS: dict[str, str] = {
     "MLPOutcomeModel": "skillweave.dynamics.outcome:MLPOutcomeModel",
     "RetrievalModel": "skillweave.dynamics.retrieval:RetrievalModel",
     "VAE": "skillweave.representation.vae:VAE",
+    "ImageVAE": "skillweave.representation.image_vae:ImageVAE",
 }
 
 
@@ -278,17 +301,8 @@ def model_class(kind: str) -> type:
     return _KINDS[kind]
 
 
-def load_checkpoint(directory: str | Path, kind: str | None = None, untyped_ok: bool = False) -> Any:
-    """Load whatever model the checkpoint in ``directory`` holds: ``config.json``'s ``kind`` picks the class.
-
-    The older call ``load_checkpoint(directory, kind)`` still returns ``(config, tensors)`` as
-    :func:`read_checkpoint` does (with a ``DeprecationWarning``), so models not yet on
-    :class:`Checkpointable` keep working.
-    """
-    if kind is not None:
-        warnings.warn("load_checkpoint(directory, kind) is read_checkpoint(directory, kind); "
-                      "load_checkpoint(directory) loads the model", DeprecationWarning, stacklevel=2)
-        return read_checkpoint(directory, kind, untyped_ok)
+def load_checkpoint(directory: str | Path) -> Any:
+    """Load whatever model the checkpoint in ``directory`` holds: ``config.json``'s ``kind`` picks the class."""
     d = Path(directory)
     if not (d / CONFIG_FILE).is_file():
         raise InvalidInputError(f"checkpoint {d} has no {CONFIG_FILE}")

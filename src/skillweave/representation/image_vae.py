@@ -20,10 +20,10 @@ Deterministic given ``config.seed`` and a fixed ``torch.get_num_threads()``.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -32,7 +32,14 @@ import torch.nn.functional as F
 from torch import nn
 
 from skillweave.core.validation import InvalidInputError
-from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import (
+    CONFIG_FILE,
+    NORMALIZATION_FILE,
+    Checkpoint,
+    Checkpointable,
+    CheckpointData,
+    load_state_strict,
+)
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
 from skillweave.representation.losses import gaussian_kl, reparameterize, structural_loss
@@ -180,7 +187,7 @@ class FitCache:
         self._store[key] = copy.deepcopy(value)
 
 
-class ImageVAE:
+class ImageVAE(Checkpointable, kind=KIND):
     """:meth:`fit` on frames (N, H, W, 3) uint8, :meth:`fine_tune` on more, :meth:`encode` → (N, d) latent
     means, :meth:`decode` latents → images; :meth:`save` / :meth:`load` as ``config.json`` +
     ``model.safetensors`` + ``normalization.json``. With a :class:`FitCache`, a first fit on frames it has
@@ -314,19 +321,27 @@ class ImageVAE:
         """decode(encode(images)), (N, H, W, 3) uint8 → same shape."""
         return self.decode(self.encode(images))
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` (kind ``ImageVAE``) + ``model.safetensors`` + ``normalization.json``."""
+    # -- persistence: Checkpointable ------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """Settings and the number of fits so far, the network's weights, the image normalisation."""
         net, norm = self._need()
-        return save_model(directory, KIND, self.config, net.state_dict(), norm.to_dict(), n_fits=self._n_fits)
+        return CheckpointData({"config": dataclasses.asdict(self.config), "n_fits": self._n_fits},
+                              net.state_dict(), norm.to_dict())
 
     @classmethod
-    def load(cls, directory: str | Path) -> ImageVAE:
-        """Load a checkpoint written by :meth:`save`; a config that does not match the weights or the
-        normalisation's frame shape is an :class:`InvalidInputError` naming the file."""
-        d = Path(directory)
-        cfg, extra, tensors, stats = load_model(d, KIND, ImageVAEConfig)
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> ImageVAE:
+        """A config that does not match the weights or the normalisation's frame shape is an
+        :class:`InvalidInputError` naming the file."""
+        d = checkpoint.directory
+        cfg = checkpoint.settings(ImageVAEConfig)
+        n_fits = checkpoint.config.get("n_fits", 0)
+        if not isinstance(n_fits, int) or isinstance(n_fits, bool) or n_fits < 0:
+            raise InvalidInputError(f"{d / CONFIG_FILE}: setting 'n_fits' of an ImageVAE must be an int >= 0, "
+                                    f"got {n_fits!r}")
         vae = cls(cfg)
-        vae.norm = FeatureNormalizer.from_dict(stats, str(d / NORMALIZATION_FILE))
+        vae.norm = FeatureNormalizer.from_dict(checkpoint.normalization, str(d / NORMALIZATION_FILE))
         want = (cfg.image_size, cfg.image_size, 3)
         if vae.norm.frame_shape != want:
             raise InvalidInputError(
@@ -334,7 +349,7 @@ class ImageVAE:
                 f"config.json image_size {cfg.image_size} (expected {list(want)})"
             )
         vae.net = _ResVAENet(cfg)
-        load_state_strict(vae.net, tensors, f"ImageVAE checkpoint {d}")
+        load_state_strict(vae.net, checkpoint.tensors, f"ImageVAE checkpoint {d}")
         vae.net.eval()
-        vae._n_fits = int(extra.get("n_fits", 0))
+        vae._n_fits = n_fits
         return vae

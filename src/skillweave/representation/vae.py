@@ -4,8 +4,8 @@ predictions (so predicted futures can be rendered)."""
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,7 +14,13 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import make_decoder, make_encoder
-from skillweave.networks.checkpoint import NORMALIZATION_FILE, load_model, load_state_strict, save_model
+from skillweave.networks.checkpoint import (
+    NORMALIZATION_FILE,
+    Checkpoint,
+    Checkpointable,
+    CheckpointData,
+    load_state_strict,
+)
 from skillweave.networks.normalization import FeatureNormalizer, images_to_unit, unit_to_images
 from skillweave.networks.training import TrainReport, train_minibatch
 from skillweave.representation.losses import gaussian_kl, reparameterize
@@ -63,7 +69,7 @@ class _VAENet(nn.Module):
         return self.mu(h), self.logvar(h).clamp(-10, 5)
 
 
-class VAE:
+class VAE(Checkpointable, kind="VAE"):
     """Image VAE: :meth:`fit` on frames, :meth:`encode` to latents, :meth:`decode` back to images."""
 
     def __init__(self, config: VAEConfig | None = None) -> None:
@@ -153,21 +159,23 @@ class VAE:
         out = [self.net.decoder(t[i : i + batch_size]) for i in range(0, len(t), batch_size)]
         return unit_to_images(torch.cat(out)) if out else np.zeros((0, *self.norm.frame_shape), np.uint8)  # type: ignore[union-attr]
 
-    def save(self, directory: str | Path) -> Path:
-        """Write ``config.json`` + ``model.safetensors`` + ``normalization.json``."""
+    # -- persistence: Checkpointable ------------------------------------------------------------------
+    checkpoint_normalization = True
+
+    def checkpoint_data(self) -> CheckpointData:
+        """Settings, the network's weights and the image normalisation."""
         self._need()
         assert self.net is not None and self.norm is not None
-        return save_model(directory, "VAE", self.config, self.net.state_dict(), self.norm.to_dict())
+        return CheckpointData({"config": dataclasses.asdict(self.config)}, self.net.state_dict(), self.norm.to_dict())
 
     @classmethod
-    def load(cls, directory: str | Path) -> VAE:
-        """Load a VAE written by :meth:`save`."""
-        d = Path(directory)
-        cfg, _, tensors, stats = load_model(d, "VAE", VAEConfig)
-        vae = cls(cfg)
-        vae.norm = FeatureNormalizer.from_dict(stats, str(d / NORMALIZATION_FILE))
-        vae.net = _VAENet(cfg, vae.norm.in_shape)
-        load_state_strict(vae.net, tensors, f"VAE checkpoint {d}")
+    def from_checkpoint(cls, checkpoint: Checkpoint) -> VAE:
+        """The normalisation's frame shape builds the network, whose weights must then match exactly."""
+        d = checkpoint.directory
+        vae = cls(checkpoint.settings(VAEConfig))
+        vae.norm = FeatureNormalizer.from_dict(checkpoint.normalization, str(d / NORMALIZATION_FILE))
+        vae.net = _VAENet(vae.config, vae.norm.in_shape)
+        load_state_strict(vae.net, checkpoint.tensors, f"VAE checkpoint {d}")
         vae.net.eval()
         return vae
 
