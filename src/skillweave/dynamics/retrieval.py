@@ -96,6 +96,9 @@ class RetrievalModel(Checkpointable, kind="RetrievalModel"):
     def from_checkpoint(cls, checkpoint: Checkpoint) -> RetrievalModel:
         """The activations must add up and match the spec's dimension; the settings must be integers."""
         cfg, where = checkpoint.config, checkpoint.directory / CONFIG_FILE
+        unknown = sorted(set(cfg) - {"n_phases", "k", "spec"})
+        if unknown:
+            raise InvalidInputError(f"{where}: unexpected settings {unknown} for a RetrievalModel")
         for key in ("n_phases", "k"):
             if not isinstance(cfg.get(key), int) or isinstance(cfg.get(key), bool):
                 raise InvalidInputError(f"{where}: setting {key!r} of a RetrievalModel must be int, "
