@@ -217,8 +217,8 @@ class Checkpoint:
         norm = self.normalization if isinstance(self.normalization, dict) else {}
         v = np.asarray(norm.get(key, []), np.float32)
         if v.shape != (n,) or not np.isfinite(v).all() or (positive and (v <= 0).any()):
-            raise InvalidInputError(f"{self.directory}/{NORMALIZATION_FILE}: {key} must be {n} finite values"
-                                    f"{' > 0' if positive else ''}, got {v.tolist()[:6]}")
+            raise InvalidInputError(f"{self.kind} checkpoint {self.directory}/{NORMALIZATION_FILE}: {key} must be "
+                                    f"{n} finite values{' > 0' if positive else ''}, got {v.tolist()[:6]}")
         return v
 
 
