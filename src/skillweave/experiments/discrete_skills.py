@@ -27,20 +27,19 @@ import torch
 
 from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.diagnostics import selection_report
-from skillweave.core.episode import Episode
 from skillweave.core.results import SeedSplit, wilson_interval, write_results
 from skillweave.dynamics import DynamicsTrainConfig, MLPDynamics
 from skillweave.dynamics.activations import save_activation_log
-from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
 from skillweave.dynamics.initiation import InitiationData, InitiationModel
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.scoring import GoalScoreEstimator, GSEConfig
 from skillweave.scoring.inspect import gse_metrics
 from skillweave.sweep import SweepBackend, run_cells
-from skillweave.tasks.keydoor import SKILL_NAMES, STATE_KEY, KeyDoorEnv, demonstrations, make_library
-from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, make_scorer, progress_features
+from skillweave.tasks.keydoor import SKILL_NAMES, STATE_KEY, KeyDoorEnv, make_library
+from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, make_scorer
 from skillweave.tasks.keydoor.env import STATE_DIM, AgentPathRecorder
+from skillweave.tasks.keydoor.learn import gse_episode, learn_data
 from skillweave.tasks.keydoor.metrics import plot, summarise
 
 NAME = "discrete-skills"
@@ -132,43 +131,27 @@ def fit_family(family: str, acts: Any, cfg: Config) -> Any:
     raise ValueError(f"unknown model family {family!r}; known: {FAMILIES}")
 
 
-def _features(demo: Episode) -> Episode:
-    """A demonstration as the estimator's training episode: its progress features per frame."""
-    return Episode({STATE_KEY: progress_features(demo[STATE_KEY])}, demo.metadata)
-
-
 def train(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
     """Demonstrations → GSE; collection → every family's per-skill models, saved under ``models``."""
     seeds = design_seeds(cfg)
-    rng = np.random.default_rng(cfg.data_seed)
     t0 = time.perf_counter()
-    demos = demonstrations(seeds["train_demos"], rng, cfg.demo_detour)
-    held = demonstrations(seeds["heldout_demos"], rng, cfg.demo_detour)
-    gse = GoalScoreEstimator(replace(cfg.gse, seed=cfg.data_seed))
-    gse.fit([_features(e) for e in demos])
-    gse.save(models / "gse")
-    log["gse_s"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    env, demo_seqs = KeyDoorEnv(), tuple(tuple(e.metadata["skills"]) for e in demos)
-    acts, init = collect_activations(env, make_library(env), make_encoder(), seeds["collection"],
-                                     ExplorationSchedule(cfg.epsilon, cfg.collect_max_activations, demo_seqs),
-                                     cfg.composer.max_steps_per_activation)
-    save_activation_log(acts, models / "activations")
-    log["collect_s"] = time.perf_counter() - t0
-    missing = sorted(set(SKILL_NAMES) - set(acts))
-    if missing:
-        raise RuntimeError(f"the collection never ran {missing}; raise collect_episodes or epsilon")
+    data = learn_data(seeds["train_demos"], seeds["collection"], heldout_seeds=seeds["heldout_demos"],
+                      detour=cfg.demo_detour, gse=replace(cfg.gse, seed=cfg.data_seed), epsilon=cfg.epsilon,
+                      max_activations=cfg.collect_max_activations,
+                      max_steps_per_activation=cfg.composer.max_steps_per_activation, seed=cfg.data_seed)
+    data.gse.save(models / "gse")
+    save_activation_log(data.activations, models / "activations")
+    log["learn_s"] = time.perf_counter() - t0
     for family in cfg.families:
         t0 = time.perf_counter()
         for name in SKILL_NAMES:
-            fit_family(family, acts[name], cfg).save(models / family / name)
+            fit_family(family, data.activations[name], cfg).save(models / family / name)
         log[f"fit_{family}_s"] = time.perf_counter() - t0
     return {
-        "initiation": init,
-        "gse": gse_metrics(gse, [_features(e) for e in held]),
+        "initiation": data.initiation,
+        "gse": gse_metrics(data.gse, [gse_episode(e) for e in data.heldout]),
         "activations": {n: {"n": len(a), "mean_steps": float(a.durations.mean()),
-                            "failure_rate": a.failure_rate()} for n, a in acts.items()},
+                            "failure_rate": a.failure_rate()} for n, a in data.activations.items()},
     }
 
 

@@ -18,7 +18,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
 
@@ -28,6 +27,7 @@ from skillweave.core.results import SeedSplit, wilson_interval, write_results
 from skillweave.dynamics.collect import ExplorationSchedule, collect_activations
 from skillweave.dynamics.retrieval import RetrievalModel
 from skillweave.envs.navigation2d import Navigation2DEnv, NavigationTask
+from skillweave.envs.recording import FrameRecorder
 from skillweave.interact.demonstrators import ExpertDemonstrator
 from skillweave.interact.lfii import run_lfii
 from skillweave.interact.salience import RegionExpert, salience_by_avoidance, salience_by_query
@@ -153,25 +153,11 @@ def learn_library(i: int, cfg: Config) -> dict[str, Any]:
             "summary": {k: _summary(lib, task) for k, lib in libs.items()}}
 
 
-class _Recorder(gym.Wrapper):
-    """Keeps the positions of the current episode (for the figure)."""
-
-    def reset(self, **kw: Any) -> Any:
-        obs, info = self.env.reset(**kw)
-        self.path = [obs[:2].copy()]
-        return obs, info
-
-    def step(self, action: Any) -> Any:
-        out = self.env.step(action)
-        self.path.append(out[0][:2].copy())
-        return out
-
-
 def compose(skills: list[Any], gse: GoalScoreEstimator, seeds: list[int], cfg: Config) -> dict[str, Any]:
     comp = Composer(skills, gse, NavigationEncoder(),
                     ComposerConfig(horizon=1, n_samples=cfg.n_samples, max_activations=cfg.max_activations,
                                    max_steps_per_activation=cfg.max_steps_per_activation, no_applicable="stop"))
-    env = _Recorder(Navigation2DEnv(NavigationTask(), max_steps=400))
+    env = FrameRecorder(Navigation2DEnv(NavigationTask(), max_steps=400))
     ok, acts, visited, choice, stops, first_path, first_seq = [], [], [], [], [], None, None
     for s in seeds:
         tr = comp.run(env, seed=s)
@@ -182,7 +168,8 @@ def compose(skills: list[Any], gse: GoalScoreEstimator, seeds: list[int], cfg: C
                        tr.decisions[-1].outcome else 0)
         stops.append(tr.stop_reason if tr.success else f"{tr.stop_reason} (decision {len(tr.decisions) - 1})")
         if first_path is None:
-            first_path, first_seq = np.array(env.path).tolist(), [d.chosen for d in tr.decisions]
+            first_path = [np.asarray(f)[:2].tolist() for f in env.frames]  # the positions, for the figure
+            first_seq = [d.chosen for d in tr.decisions]
     return {"successes": int(sum(ok)), "n": len(ok), "activations_mean": float(np.mean(acts)),
             "targets_visited_mean": float(np.mean(visited)),
             "decisions_with_choice": float(np.mean(choice)),
