@@ -22,6 +22,7 @@ from torch import nn
 from skillweave.core.validation import InvalidInputError, check_finite
 from skillweave.dynamics.stacking import stacked
 from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData
+from skillweave.networks.mdn import MixtureParams, mdn_mean, mdn_nll
 from skillweave.networks.training import TrainReport, train_minibatch
 
 LOG_STD_MIN, LOG_STD_MAX = -7.0, 2.0
@@ -217,15 +218,12 @@ class MLPDynamics(Checkpointable, kind="MLPDynamics"):
         def losses(rows: torch.Tensor) -> torch.Tensor:
             h = mod((x[rows] - mean_in) / std_in)
             target = (y[rows] - x[rows]) / scale
-            logits = h[:, :k]
-            mu = h[:, k : k + k * d].view(-1, k, d) if k > 1 else h[:, 1 : 1 + d].view(-1, 1, d)
-            ls = (h[:, k + k * d :] if k > 1 else h[:, 1 + d :]).reshape(-1, k, d).clamp(LOG_STD_MIN, LOG_STD_MAX)
-            comp = (-0.5 * ((target[:, None] - mu) / ls.exp()) ** 2 - ls).sum(-1)
-            lw = torch.log_softmax(logits, -1) if k > 1 else torch.zeros_like(comp)
-            loss = -torch.logsumexp(lw + comp, -1)
+            # the output layout is MDNHead's (logits, means, log σ), so the mixture maths is networks.mdn's
+            ls = h[:, k + k * d :].reshape(-1, k, d).clamp(LOG_STD_MIN, LOG_STD_MAX)
+            p = MixtureParams(h[:, :k], h[:, k : k + k * d].reshape(-1, k, d), ls)
+            loss = mdn_nll(p, target, normalized=False)
             if use_dec:
-                w = torch.softmax(logits, -1) if k > 1 else torch.ones_like(logits)
-                pred = x[rows] + (w[..., None] * mu).sum(1) * scale
+                pred = x[rows] + mdn_mean(p) * scale
                 assert decoder is not None and next_images is not None
                 rec = ((decoder(pred) - next_images[rows]) ** 2).flatten(1).mean(1) * (0.5 / cfg.recon_sigma**2)
                 loss = loss + cfg.decoder_weight * rec

@@ -61,16 +61,19 @@ class MDNHead(nn.Module):
         return MixtureParams(logits, means, log_scales)
 
 
-def mdn_log_prob(p: MixtureParams, target: torch.Tensor) -> torch.Tensor:
-    """log p(target), target (B, D) → (B,)."""
+def mdn_log_prob(p: MixtureParams, target: torch.Tensor, normalized: bool = True) -> torch.Tensor:
+    """log p(target), target (B, D) → (B,); ``normalized=False`` leaves out the constant −D/2·log 2π (the
+    same gradients; the latent dynamics' losses were always reported without it)."""
     z = (target[:, None, :] - p.means) / p.log_scales.exp()
-    comp = (-0.5 * z**2 - p.log_scales - 0.5 * math.log(2 * math.pi)).sum(-1)  # (B, K)
-    return torch.logsumexp(torch.log_softmax(p.logits, -1) + comp, dim=-1)
+    comp = -0.5 * z**2 - p.log_scales
+    if normalized:
+        comp = comp - 0.5 * math.log(2 * math.pi)
+    return torch.logsumexp(torch.log_softmax(p.logits, -1) + comp.sum(-1), dim=-1)  # over K of (B, K)
 
 
-def mdn_nll(p: MixtureParams, target: torch.Tensor) -> torch.Tensor:
-    """Negative log-likelihood per sample, target (B, D) → (B,)."""
-    return -mdn_log_prob(p, target)
+def mdn_nll(p: MixtureParams, target: torch.Tensor, normalized: bool = True) -> torch.Tensor:
+    """Negative log-likelihood per sample, target (B, D) → (B,) (``normalized``: see :func:`mdn_log_prob`)."""
+    return -mdn_log_prob(p, target, normalized)
 
 
 def mdn_mean(p: MixtureParams) -> torch.Tensor:
