@@ -35,7 +35,7 @@ from skillweave.core.interfaces import OutcomeSample, StateSpec
 from skillweave.core.validation import InvalidInputError
 from skillweave.dynamics.activations import Activations, spec_from_json
 from skillweave.dynamics.stacking import stacked
-from skillweave.networks.checkpoint import CONFIG_FILE, Checkpoint, Checkpointable, CheckpointData
+from skillweave.networks.checkpoint import Checkpoint, Checkpointable, CheckpointData
 from skillweave.networks.training import TrainReport, train_minibatch
 
 N_STATUS = 3
@@ -364,7 +364,7 @@ class MLPOutcomeModel(Checkpointable, kind="MLPOutcomeModel"):
     @classmethod
     def from_checkpoint(cls, checkpoint: Checkpoint) -> MLPOutcomeModel:
         """Every tensor and statistic is checked against the settings and the spec's dimensions."""
-        spec = spec_from_json(checkpoint.config.get("spec"), str(checkpoint.directory / CONFIG_FILE))
+        spec = spec_from_json(checkpoint.config.get("spec"), str(checkpoint.config_file))
         m = cls(spec, checkpoint.settings(OutcomeConfig))
         m.weights = [checkpoint.tensor(f"w{i}", w.shape).numpy() for i, w in enumerate(m.weights)]
         m.biases = [checkpoint.tensor(f"b{i}", b.shape).numpy() for i, b in enumerate(m.biases)]

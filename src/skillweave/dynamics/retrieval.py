@@ -19,7 +19,7 @@ import torch
 from skillweave.core.interfaces import OutcomeSample, StateSpec
 from skillweave.core.validation import InvalidInputError
 from skillweave.dynamics.activations import Activations, spec_from_json
-from skillweave.networks.checkpoint import CONFIG_FILE, WEIGHTS_FILE, Checkpoint, Checkpointable, CheckpointData
+from skillweave.networks.checkpoint import WEIGHTS_FILE, Checkpoint, Checkpointable, CheckpointData
 
 
 class RetrievalModel(Checkpointable, kind="RetrievalModel"):
@@ -95,7 +95,7 @@ class RetrievalModel(Checkpointable, kind="RetrievalModel"):
     @classmethod
     def from_checkpoint(cls, checkpoint: Checkpoint) -> RetrievalModel:
         """The activations must add up and match the spec's dimension; the settings must be integers."""
-        cfg, where = checkpoint.config, checkpoint.directory / CONFIG_FILE
+        cfg, where = checkpoint.config, checkpoint.config_file
         unknown = sorted(set(cfg) - {"n_phases", "k", "spec"})
         if unknown:
             raise InvalidInputError(f"{where}: unexpected settings {unknown} for a RetrievalModel")

@@ -180,11 +180,16 @@ class Checkpoint:
     tensors: dict[str, torch.Tensor]
     normalization: Any = None
 
+    @property
+    def config_file(self) -> Path:
+        """``directory / config.json`` (for error messages)."""
+        return self.directory / CONFIG_FILE
+
     def settings(self, config_cls: type[C], key: str | None = "config") -> C:
         """``config_cls(**config[key])`` (``key=None``: the whole top-level config); unknown or missing
         settings, a value of the wrong JSON type (``"hidden": "64"``) and a value the class rejects are an
         :class:`InvalidInputError` naming ``config.json`` (and the setting, where it is one)."""
-        where = f"{self.directory / CONFIG_FILE}" + ("" if key is None else f" [{key!r}]")
+        where = f"{self.config_file}" + ("" if key is None else f" [{key!r}]")
         raw = self.config if key is None else self.config.get(key)
         if not isinstance(raw, dict):
             raise InvalidInputError(f"{where}: the {self.kind}'s settings must be a JSON object, got {raw!r:.60}")

@@ -33,7 +33,6 @@ from torch import nn
 
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks.checkpoint import (
-    CONFIG_FILE,
     NORMALIZATION_FILE,
     Checkpoint,
     Checkpointable,
@@ -338,7 +337,7 @@ class ImageVAE(Checkpointable, kind=KIND):
         cfg = checkpoint.settings(ImageVAEConfig)
         n_fits = checkpoint.config.get("n_fits", 0)
         if not isinstance(n_fits, int) or isinstance(n_fits, bool) or n_fits < 0:
-            raise InvalidInputError(f"{d / CONFIG_FILE}: setting 'n_fits' of an ImageVAE must be an int >= 0, "
+            raise InvalidInputError(f"{checkpoint.config_file}: setting 'n_fits' of an ImageVAE must be an int >= 0, "
                                     f"got {n_fits!r}")
         vae = cls(cfg)
         vae.norm = FeatureNormalizer.from_dict(checkpoint.normalization, str(d / NORMALIZATION_FILE))
