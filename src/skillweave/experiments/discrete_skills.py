@@ -33,12 +33,13 @@ from skillweave.dynamics.activations import save_activation_log
 from skillweave.dynamics.initiation import InitiationData, InitiationModel
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 from skillweave.dynamics.retrieval import RetrievalModel
+from skillweave.envs.recording import FrameRecorder
 from skillweave.scoring import GoalScoreEstimator, GSEConfig
 from skillweave.scoring.inspect import gse_metrics
 from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks.keydoor import SKILL_NAMES, STATE_KEY, KeyDoorEnv, make_library
 from skillweave.tasks.keydoor.encoder import STATE_SPEC, make_encoder, make_scorer
-from skillweave.tasks.keydoor.env import STATE_DIM, AgentPathRecorder
+from skillweave.tasks.keydoor.env import STATE_DIM
 from skillweave.tasks.keydoor.learn import gse_episode, learn_data
 from skillweave.tasks.keydoor.metrics import plot, summarise
 
@@ -156,7 +157,7 @@ def train(cfg: Config, models: Path, log: dict[str, Any]) -> dict[str, Any]:
 
 
 # -- evaluation ------------------------------------------------------------------------------------------
-def composer_for(models: Path, family: str, env: KeyDoorEnv | AgentPathRecorder, cfg: Config,
+def composer_for(models: Path, family: str, env: KeyDoorEnv | FrameRecorder, cfg: Config,
                  initiation: InitiationData | None = None) -> Composer:
     """The composer over the library with one family's saved models, acting in ``env``: greedy Eq. 10, or
     a two-skill lookahead with initiation sets learned from ``initiation`` when that is given."""
@@ -173,12 +174,12 @@ def eval_cell(models: str, family: str, seeds: list[int], cfg: Config,
     """Composed episodes of one family on ``seeds`` and their selection diagnostic (true futures as deep
     as the composer looks)."""
     torch.set_num_threads(cfg.torch_threads)
-    env = AgentPathRecorder(KeyDoorEnv())
+    env = FrameRecorder(KeyDoorEnv())
     comp = composer_for(Path(models), family, env, cfg, initiation)
     traces, cells = [], []
     for s in seeds:
         traces.append(comp.run(env, seed=s))
-        cells.append(list(env.cells))
+        cells.append([env.unwrapped.cell_of(f[STATE_KEY]) for f in env.frames])  # the agent's path
     rep = selection_report(comp, env, seeds)  # the same env: the skills path-find on its layout
     return {"traces": traces, "cells": cells, "decisions": rep.decisions, "agreements": rep.agreements,
             "report": rep.to_dict()}

@@ -240,21 +240,3 @@ class KeyDoorEnv(gym.Env):
             img[self.key[1], self.key[0]] = (230, 190, 30)
         img[self.agent[1], self.agent[0]] = (40, 90, 220)
         return img
-
-
-class AgentPathRecorder(gym.Wrapper):
-    """Keeps the agent's cell after every reset and step in ``cells`` (for drawing an episode)."""
-
-    def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-        self.cells: list[Cell] = []
-
-    def reset(self, **kwargs: Any):
-        out = self.env.reset(**kwargs)
-        self.cells = [self.env.unwrapped.agent]
-        return out
-
-    def step(self, action: Any):
-        out = self.env.step(action)
-        self.cells.append(self.env.unwrapped.agent)
-        return out

@@ -43,8 +43,8 @@ def summarise(traces: Sequence[Trace]) -> dict[str, Any]:
 
 
 def draw_episode(ax: Any, trace: Trace, cells: Sequence[Cell], title: str = "composed") -> None:
-    """Draw a composed episode on its layout: the agent's path (``cells``, one per step, from an
-    :class:`~skillweave.tasks.keydoor.env.AgentPathRecorder`) coloured by the skill that walked it."""
+    """Draw a composed episode on its layout: the agent's path (``cells``, one per reset and step, e.g. the
+    ``cell_of`` the observations an ``envs.recording.FrameRecorder`` kept) coloured by the skill that walked it."""
     import matplotlib.pyplot as plt
 
     env = KeyDoorEnv()
