@@ -193,8 +193,9 @@ class Checkpoint:
         raw = self.config if key is None else self.config.get(key)
         if not isinstance(raw, dict):
             raise InvalidInputError(f"{where}: the {self.kind}'s settings must be a JSON object, got {raw!r:.60}")
+        annotations = _annotations(config_cls)
         for name, value in raw.items():
-            allowed = _json_types(_annotations(config_cls).get(name))
+            allowed = _json_types(annotations.get(name))
             if allowed is None:
                 continue
             if not isinstance(value, allowed) or (isinstance(value, bool) and bool not in allowed):
@@ -202,7 +203,7 @@ class Checkpoint:
                 raise InvalidInputError(f"{where}: setting {name!r} of a {self.kind} must be {kinds}, "
                                         f"got {value!r:.60}")
         try:
-            return config_cls(**raw)
+            return config_cls(**raw)  # type: ignore[arg-type]
         except (TypeError, KeyError, ValueError, InvalidInputError) as e:
             raise InvalidInputError(f"{where} has unknown, missing or invalid settings (a {self.kind}): {e}") from e
 
@@ -225,7 +226,6 @@ class Checkpoint:
             raise InvalidInputError(f"{self.kind} checkpoint {self.directory}/{NORMALIZATION_FILE}: {key} must be "
                                     f"{n} finite values{' > 0' if positive else ''}, got {v.tolist()[:6]}")
         return v
-
 
 
 def _annotations(cls: type) -> dict[str, Any]:
@@ -262,6 +262,7 @@ def _json_types(annotation: Any) -> tuple[type, ...] | None:
             return None
         out += _JSON_TYPES[base]
     return tuple(out)
+
 
 _KINDS: dict[str, type] = {}
 #: Kinds the library defines, by ``module:class``: :func:`load_checkpoint` imports a kind's module on first use,
