@@ -354,7 +354,10 @@ def load_episodes(
         if len(ep) != e["length"]:
             bad(f"{path} has {len(ep)} frames but the index says {e['length']}")
             continue
-        ep.metadata = dict(e.get("metadata", {}))
+        # The file's header (covered by its sha256) is the metadata of record; the index's copy is not
+        # checksummed, so it is used only for files written without header metadata.
+        if not ep.metadata:
+            ep.metadata = dict(e.get("metadata", {}))
         episodes.append(ep)
     if report.bad:
         if not episodes:
