@@ -14,6 +14,7 @@ from skillweave.compose.composer import run_activation
 from skillweave.core.episode import STATE, image_key
 from skillweave.core.results import wilson_interval
 from skillweave.core.validation import InvalidInputError
+from skillweave.envs.recording import FrameRecorder
 from skillweave.tasks.gear.env import PEG_TOP_ABOVE_PLATE, SEATED_LATERAL, SEATED_TOL, TABLE_Z
 from skillweave.tasks.gear.kinematics import SUBTASKS, GearSkillConfig
 
@@ -104,24 +105,6 @@ def full_trial(env: Any, library: Mapping[str, Any], method: str, seed: int, rng
     return {"success": bool(env.inserted()), "sequence": seq, "status": status}
 
 
-class FrameRecorder:
-    """Gymnasium-style pass-through that keeps the (head, wrist) camera frames of every reset and step."""
-
-    def __init__(self, env: Any) -> None:
-        self.env, self.unwrapped = env, env
-        self.frames: list[tuple[np.ndarray, np.ndarray]] = []
-
-    def reset(self, **kw: Any) -> tuple[Any, dict[str, Any]]:
-        obs, info = self.env.reset(**kw)
-        self.frames.append((obs[HEAD], obs[WRIST]))
-        return obs, info
-
-    def step(self, a: np.ndarray) -> tuple[Any, ...]:
-        r = self.env.step(a)
-        self.frames.append((r[0][HEAD], r[0][WRIST]))
-        return r
-
-
 def composed_trial(composer: Any, env: Any, seed: int, record: bool = False) -> dict[str, Any]:
     """One composed run from reset(seed): success, the chosen sequence, faults, per-decision scores and
     timing, and the activations that made no progress (``wasted``: the goal score did not rise, or a skill
@@ -135,8 +118,8 @@ def composed_trial(composer: Any, env: Any, seed: int, record: bool = False) -> 
            "decide_ms": [d.decide_ms for d in trace.decisions],
            "wasted": wasted_activations(trace, composer.scorer, repeats=True)}
     if record:
-        out["frames_head"] = np.stack([h for h, _ in wrapped.frames])
-        out["frames_wrist"] = np.stack([w for _, w in wrapped.frames])
+        out["frames_head"] = np.stack([o[HEAD] for o in wrapped.frames])
+        out["frames_wrist"] = np.stack([o[WRIST] for o in wrapped.frames])
         out["trace"] = trace.to_dict()
     return out
 
