@@ -36,6 +36,11 @@ def test_tiny_run_writes_table10_qa_seeds_and_figures(tmp_path):
     assert doc["thesis"]["table10"]["conditional_lfii"][1] == [0.039, 0.022]
     assert set(doc["targets_met"]) >= {"qa_covers_every_part", "qa_fewer_questions_than_nodes"}
     assert all((tmp_path / f"lfii-inspection_fig{n}.png").is_file() for n in (36, 38))
+    # the last conditional-LfII demonstration of each variant is filmed, its pushes marked
+    assert [v["variant"] for v in doc["videos"]] == ["static", "moving"]
+    for v in doc["videos"]:
+        assert (tmp_path / v["video"]).stat().st_size > 1000 and (tmp_path / v["strip"]).is_file()
+        assert v["frames"] >= 2 and 0 <= v["pushed_frames"] < v["frames"]
     # every cell ran 3 demonstrations, the first 2 shared (the first VAE fit too)
     cells = doc["cells"]
     assert len(cells) == 4 and all(len(c["vae"]) == 2 for c in cells)

@@ -29,7 +29,7 @@ from skillweave.interact.qa import ColourPartExpert, ask_smallest_first
 from skillweave.representation import FitCache, ImageVAE, ImageVAEConfig
 from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks import inspection as task
-from skillweave.tasks.inspection import N_PARTS, PART_NAMES, PART_RGBA, InspectionConfig
+from skillweave.tasks.inspection import N_PARTS, PART_NAMES, PART_RGBA, InspectionConfig, figures
 
 NAME = "lfii-inspection"
 DESIGN_SEEDS = seed_ranges((0, 4))  # e_r, M, the gain and the lengthscale were chosen on these
@@ -65,6 +65,8 @@ class Config:
     push_probability / push_factor: pushes start with this probability per step and are push_factor × the
         training intervention magnitude long.
     qa_samples: decoded samples per node question.  torch_threads: per cell.
+    hold_steps: steps the episode goes on after the last part is inspected (the expert holds over it).
+    video: film the last conditional-LfII demonstration of the first seed (MP4 + frame strip per variant).
     """
 
     seeds: int = 2
@@ -82,13 +84,17 @@ class Config:
     qa_samples: int = 8
     expert_noise: float = 0.1
     torch_threads: int = 1
+    hold_steps: int = 5
+    video: bool = True
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    """Full: 2 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, 6 rollouts."""
+    """Full: 2 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, fine-tunes
+    on 180 frames, 6 rollouts."""
     cfg = Config()
     if quick:
-        quick_lfii, quick_maps = replace(cfg.lfii, n_demos=10), replace(cfg.maps, initial_epochs=40)
+        quick_lfii = replace(cfg.lfii, n_demos=10)
+        quick_maps = replace(cfg.maps, initial_epochs=40, finetune_frames=180)
         cfg = replace(cfg, seeds=1, lfii=quick_lfii, maps=quick_maps, rollouts=6)
     cfg = replace(cfg, seeds=seeds) if seeds is not None else cfg
     seed_split(cfg)
@@ -100,16 +106,6 @@ def seed_split(cfg: Config) -> SeedSplit:
                      note="a seed s draws the assembly layout (stream [s, 1]), the demonstrations, expert noise and "
                      "interventions (stream s, the same for every strategy), the VAE weights, and the Table 10 "
                      "rollouts (stream [s, 2])")
-
-
-class _FixedAssembly(gym.Wrapper):
-    """One assembly for every reset (the thesis's task is one assembly; a redrawn one would be out of view)."""
-
-    def __init__(self, env: gym.Env, layout: np.ndarray):
-        super().__init__(env)
-        self.layout = layout
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
-        return self.env.reset(seed=seed, options={**(options or {}), "parts_xy": self.layout})
 
 
 def _tangential(obs: dict[str, np.ndarray], rng: np.random.Generator) -> np.ndarray:
@@ -167,7 +163,10 @@ def _qa(res: Any, maps: LatentStateMaps, vae: ImageVAE, config: Config, seed: in
 def run_strategy(strategy: str, variant: str, seed: int, config: Config, cache: FitCache) -> dict[str, Any]:
     t0 = time.perf_counter()
     base = task.InspectionEnv(InspectionConfig(moving=variant == "moving"))
-    env = _FixedAssembly(base, base._draw_layout(np.random.default_rng([seed, 1])))
+    layout = base.draw_layout(np.random.default_rng([seed, 1]))
+    filmed = config.video and strategy == "conditional_lfii" and seed == config.seed_offset
+    env = task.FilmEpisodes(task.HoldAtLastPart(task.FixedAssembly(base, layout), config.hold_steps),
+                            episode=config.lfii.n_demos - 1 if filmed else None)  # the last demonstration
     vae = ImageVAE(replace(config.vae, seed=seed), fit_cache=cache)  # every strategy's first 2 demos are the same
     maps = LatentStateMaps(vae, replace(config.maps, seed=seed), dynamics=LatentDynamics())
     lcfg = replace(config.lfii, strategy=Strategy(strategy))
@@ -176,6 +175,8 @@ def run_strategy(strategy: str, variant: str, seed: int, config: Config, cache: 
     t_lfii = time.perf_counter() - t0
     qa, shown = _qa(res, maps, vae, config, seed)
     xy = [d.observations["eef_pos"][:, :2] for d in res.demos]
+    video = {"frames": env.frames, "intervened": res.demos[-1].intervened,
+             "n_visited": res.demos[-1].observations["n_visited"][:, 0]} if filmed else None
     return {
         "strategy": strategy, "variant": variant, "seed": seed, **_table10_rollouts(env, res, maps, config, seed),
         "qa": qa, "coverage_cells_1cm": len({tuple(c) for p in xy for c in np.floor(p / 0.01).astype(int)}),
@@ -184,7 +185,7 @@ def run_strategy(strategy: str, variant: str, seed: int, config: Config, cache: 
         "vae": [{k: v for k, v in vars(r).items() if k != "losses"} for r in vae.history],
         "seconds_lfii": t_lfii, "seconds": time.perf_counter() - t0,
         "figure": {"xy": [p.tolist() for p in xy], "pushed": [d.intervened.tolist() for d in res.demos],
-                   "parts": res.demos[0].observations["parts"][:, :, :2].tolist(), "nodes": shown},
+                   "parts": res.demos[0].observations["parts"][:, :, :2].tolist(), "nodes": shown, "video": video},
     }
 
 
@@ -220,46 +221,20 @@ def _targets(results: dict[str, Any], config: Config) -> dict[str, bool]:
     return out
 
 
-def _figures(outs: list[dict[str, Any]], config: Config, out_dir: Path) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def _figures(outs: list[dict[str, Any]], config: Config, out_dir: Path) -> tuple[list[str], list[dict[str, Any]]]:
+    """Fig 36, Fig 38 and, per variant, the filmed conditional-LfII demonstration (MP4 + frame strip)."""
     firsts = [o for o in outs if o["seed"] == config.seed_offset]
-    paths = []
-    nv, ns = len(config.variants), len(config.strategies)
-    fig, axes = plt.subplots(nv, ns, figsize=(4 * ns, 4 * nv), squeeze=False)
-    for o in firsts:
-        ax = axes[config.variants.index(o["variant"]), config.strategies.index(o["strategy"])]
-        for p, pushed in zip(o["figure"]["xy"], o["figure"]["pushed"]):
-            p, pushed = np.array(p), np.array(pushed, bool)
-            ax.plot(p[:, 1], p[:, 0], lw=0.7, color="0.4")
-            ax.scatter(p[:-1][pushed, 1], p[:-1][pushed, 0], s=3, color="tab:orange", zorder=3)
-        parts = np.array(o["figure"]["parts"])
-        for k in range(N_PARTS):
-            ax.plot(parts[:, k, 1], parts[:, k, 0], ".", ms=4, color=PART_RGBA[k, :3])
-        ax.set_title(f"{o['variant']} · {o['strategy']}: coverage {o['coverage_cells_1cm']} cells (1 cm)", fontsize=8)
-        ax.set_aspect("equal")
-    fig.tight_layout()
-    paths.append(str(out_dir / f"{NAME}_fig36.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths = [str(figures.fig36(firsts, config.variants, config.strategies, out_dir / f"{NAME}_fig36.png"))]
     rows = [o for o in firsts if o["strategy"] == "conditional_lfii"] or firsts[:1]
-    fig, axes = plt.subplots(len(rows), 8, figsize=(12, 1.9 * len(rows)), squeeze=False)
-    for r, o in enumerate(rows):
-        for c in range(8):
-            ax = axes[r, c]
-            ax.axis("off")
-            if c < len(o["figure"]["nodes"]):
-                i, answer, img = o["figure"]["nodes"][c]
-                ax.imshow(np.asarray(img, np.uint8))
-                ax.set_title(f"{o['variant']} node {i}\n{answer or 'not salient'}", fontsize=7)
-    fig.tight_layout()
-    paths.append(str(out_dir / f"{NAME}_fig38.png"))
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
-    return paths
+    paths.append(str(figures.fig38(rows, out_dir / f"{NAME}_fig38.png")))
+    videos = []
+    for o in firsts:
+        if (v := o["figure"]["video"]) is not None:
+            videos.append({"variant": o["variant"], "seed": o["seed"], "demonstration": config.lfii.n_demos,
+                           **figures.demo_video(v["frames"], v["intervened"], v["n_visited"],
+                                                out_dir / f"{NAME}_demo_{o['variant']}.mp4",
+                                                f"{o['variant']} LfII demo {config.lfii.n_demos}")})
+    return paths, videos
 
 
 def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
@@ -290,7 +265,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
     results["targets_met"] = _targets(results, config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results["figures"] = _figures(outs, config, out_dir)
+    results["figures"], results["videos"] = _figures(outs, config, out_dir)
     results["cells"] = [{k: v for k, v in o.items() if k != "figure"} for o in outs]
     write_results(out_dir, NAME, results, config=config, seeds=split.to_json(),
                   durations={"cells_s": t_cells, "total_s": time.perf_counter() - t0})

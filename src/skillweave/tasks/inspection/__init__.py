@@ -27,6 +27,7 @@ from skillweave.tasks.inspection.env import (
     InspectionEnv,
 )
 from skillweave.tasks.inspection.metrics import min_part_distances
+from skillweave.tasks.inspection.wrappers import FilmEpisodes, FixedAssembly, HoldAtLastPart
 
 ENV_ID = "skillweave/Inspection-v0"
 if ENV_ID not in gym.registry:
@@ -39,6 +40,9 @@ __all__ = [
     "N_PARTS",
     "PART_NAMES",
     "PART_RGBA",
+    "FilmEpisodes",
+    "FixedAssembly",
+    "HoldAtLastPart",
     "InspectionConfig",
     "InspectionEnv",
     "InspectionExpert",

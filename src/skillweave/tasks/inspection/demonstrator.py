@@ -29,10 +29,9 @@ N_KEYS = len(KEY_NAMES)
 
 
 def next_inspection_point(obs: dict[str, np.ndarray], height: float) -> np.ndarray:
-    """array (3,): the point above the next uninspected part that the camera must reach."""
-    k = round(float(np.asarray(obs["n_visited"]).reshape(-1)[0]))
-    if k >= N_PARTS:
-        raise InvalidInputError("every part is inspected: the demonstration is over")
+    """array (3,): the point above the next uninspected part that the camera must reach; once every part is
+    inspected, the last part's (a demonstrator holds over it while the episode lasts, ``HoldAtLastPart``)."""
+    k = min(round(float(np.asarray(obs["n_visited"]).reshape(-1)[0])), N_PARTS - 1)
     return np.asarray(obs["parts"], dtype=np.float64)[k] + np.array([0.0, 0.0, height])
 
 
