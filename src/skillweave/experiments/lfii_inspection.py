@@ -89,12 +89,10 @@ class Config:
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    """Full: 2 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, fine-tunes
-    on 180 frames, 6 rollouts."""
+    """Full: 2 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, 6 rollouts."""
     cfg = Config()
     if quick:
-        quick_lfii = replace(cfg.lfii, n_demos=10)
-        quick_maps = replace(cfg.maps, initial_epochs=40, finetune_frames=180)
+        quick_lfii, quick_maps = replace(cfg.lfii, n_demos=10), replace(cfg.maps, initial_epochs=40)
         cfg = replace(cfg, seeds=1, lfii=quick_lfii, maps=quick_maps, rollouts=6)
     cfg = replace(cfg, seeds=seeds) if seeds is not None else cfg
     seed_split(cfg)
