@@ -57,7 +57,7 @@ def test_config_that_does_not_match_the_weights_names_the_tensor(saved):
         SpecificationModel.load(d)
     doc["hidden"], doc["no_such_setting"] = 16, 1
     (d / "config.json").write_text(json.dumps(doc))
-    with pytest.raises(InvalidInputError, match=r"config\.json has unknown or missing settings"):
+    with pytest.raises(InvalidInputError, match=r"config\.json has unknown, missing or invalid settings"):
         SpecificationModel.load(d)
 
 
