@@ -15,12 +15,9 @@ Importing this package registers ``skillweave/GearAssembly-v0``.
 
 from __future__ import annotations
 
-import gymnasium as gym
-
+import skillweave.envs  # noqa: F401  (importing it registers every skillweave/ id)
 from skillweave.tasks.gear.env import GearAssemblyConfig, GearAssemblyEnv
 
-ENV_ID = "skillweave/GearAssembly-v0"
-if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="skillweave.tasks.gear.env:GearAssemblyEnv")
+ENV_ID = "skillweave/GearAssembly-v0"  # registered by skillweave.envs, the one list of ids
 
 __all__ = ["ENV_ID", "GearAssemblyConfig", "GearAssemblyEnv"]

@@ -7,8 +7,7 @@ metric. Importing this package registers ``skillweave/Inspection-v0``.
 
 from __future__ import annotations
 
-import gymnasium as gym
-
+import skillweave.envs  # noqa: F401  (importing it registers every skillweave/ id)
 from skillweave.tasks.inspection.demonstrator import (
     KEY_DIRECTIONS,
     KEY_NAMES,
@@ -29,9 +28,7 @@ from skillweave.tasks.inspection.env import (
 from skillweave.tasks.inspection.metrics import min_part_distances
 from skillweave.tasks.inspection.wrappers import FilmEpisodes, FixedAssembly, HoldAtLastPart
 
-ENV_ID = "skillweave/Inspection-v0"
-if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="skillweave.tasks.inspection.env:InspectionEnv")
+ENV_ID = "skillweave/Inspection-v0"  # registered by skillweave.envs, the one list of ids
 
 __all__ = [
     "ENV_ID",

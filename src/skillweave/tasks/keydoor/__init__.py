@@ -5,15 +5,12 @@ Importing this package registers ``skillweave/KeyDoor-v0``.
 
 from __future__ import annotations
 
-import gymnasium as gym
-
+import skillweave.envs  # noqa: F401  (importing it registers every skillweave/ id)
 from skillweave.tasks.keydoor.demonstrator import demonstrate, demonstrations
 from skillweave.tasks.keydoor.env import STATE_KEY, KeyDoorConfig, KeyDoorEnv, shortest_path
 from skillweave.tasks.keydoor.library import SKILL_NAMES, TASK_SEQUENCE, make_library
 
-ENV_ID = "skillweave/KeyDoor-v0"
-if ENV_ID not in gym.registry:
-    gym.register(id=ENV_ID, entry_point="skillweave.tasks.keydoor.env:KeyDoorEnv")
+ENV_ID = "skillweave/KeyDoor-v0"  # registered by skillweave.envs, the one list of ids
 
 __all__ = [
     "ENV_ID",
