@@ -665,12 +665,9 @@ def _blas_libraries() -> list[Any]:
     scans every loaded shared library (~2 ms); a get/set of their thread count afterwards is ~1 µs."""
     global _BLAS
     if _BLAS is None:
-        try:
-            from threadpoolctl import ThreadpoolController
-        except ImportError:  # (a dependency of scikit-learn; without it BLAS keeps its threads)
-            _BLAS = []
-        else:
-            _BLAS = [lib for lib in ThreadpoolController().lib_controllers if lib.user_api == "blas"]
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = [lib for lib in ThreadpoolController().lib_controllers if lib.user_api == "blas"]
     return _BLAS
 
 
