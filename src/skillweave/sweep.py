@@ -115,14 +115,11 @@ def _run_local(
 
 
 def _limit_threads() -> None:
-    # One BLAS/torch thread per worker process: the pool already uses every core.
-    os.environ["OMP_NUM_THREADS"] = "1"
-    try:
-        import torch
+    # One BLAS/torch thread per worker process: the pool already uses every core. A forked worker inherits
+    # the parent's OpenBLAS already started, so the environment variable alone would not reach it.
+    from skillweave.core.threads import fix_threads
 
-        torch.set_num_threads(1)
-    except ImportError:
-        pass
+    fix_threads(1)
 
 
 def _loopback_ray_init(ray: Any, **kwargs: Any) -> None:

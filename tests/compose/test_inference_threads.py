@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 
 from skillweave.compose import Composer, ComposerConfig
-from skillweave.compose.composer import _blas_libraries, _threads_differ, inference_threads
+from skillweave.compose.composer import _threads_differ, inference_threads
 from skillweave.core import IdentityEncoder, Skill
 from skillweave.core.interfaces import StateSpec
+from skillweave.core.threads import blas_libraries
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 
 D = 8
 
-pytestmark = pytest.mark.skipif(not _blas_libraries(), reason="threadpoolctl finds no BLAS library here")
+pytestmark = pytest.mark.skipif(not blas_libraries(), reason="threadpoolctl finds no BLAS library here")
 
 
 class _ModelSkill(Skill):
@@ -42,11 +43,11 @@ class _FirstDim:
 
 
 def _blas_threads() -> list[int]:
-    return [lib.get_num_threads() for lib in _blas_libraries()]
+    return [lib.get_num_threads() for lib in blas_libraries()]
 
 
 def _set_blas(n: int) -> None:
-    for lib in _blas_libraries():
+    for lib in blas_libraries():
         lib.set_num_threads(n)
 
 
@@ -61,7 +62,7 @@ def test_inference_threads_sets_blas_to_one_and_restores_it():
         with inference_threads(None):
             assert _blas_threads() == [2] * len(before)
     finally:
-        for lib, n in zip(_blas_libraries(), before):
+        for lib, n in zip(blas_libraries(), before):
             lib.set_num_threads(n)
 
 
@@ -83,7 +84,7 @@ def test_decisions_do_not_depend_on_the_process_blas_threads():
                          [{k: v.tobytes() for k, v in d.predicted.items()} for d in decs]))
             assert _blas_threads() == [n] * len(before)  # restored after each decision
     finally:
-        for lib, n in zip(_blas_libraries(), before):
+        for lib, n in zip(blas_libraries(), before):
             lib.set_num_threads(n)
     assert runs[0] == runs[1]
     assert len(set(runs[0][0])) > 1  # the states really lead to different choices

@@ -6,11 +6,12 @@ from pathlib import Path
 import numpy as np
 
 from skillweave.compose import Composer, ComposerConfig
-from skillweave.experiments.gear_assembly import make_config, model_paths
+from skillweave.experiments.gear_assembly import Config, make_config, model_paths
 from skillweave.tasks.gear.env import TABLE_Z, GearAssemblyConfig, GearAssemblyEnv
 from skillweave.tasks.gear.kinematics import GearKinematics, GearSkillConfig
 from skillweave.tasks.gear.library import mp_skill
 from skillweave.tasks.gear.metrics import holding, seated
+from skillweave.tasks.gear.training import member_path
 
 
 class _Features:
@@ -138,3 +139,12 @@ def test_insert_action_settings_key_the_insert_models():
         assert q["dynamics"] != p["dynamics"] and q["gse_wrist"] != p["gse_wrist"]
     with pytest.raises(InvalidInputError, match="insert_action"):
         Config(insert_action="polar")
+
+
+def test_ensemble_members_key_only_the_small_cnn_and_have_their_own_folders():
+    base = Config()
+    p = model_paths(base, Path("/m"))
+    one = model_paths(dataclasses.replace(base, cnn_members={**base.cnn_members, "insert": 1}), Path("/m"))
+    assert one["cnn_insert_small"] != p["cnn_insert_small"]
+    assert one["cnn_insert_resnet18"] == p["cnn_insert_resnet18"] and one["cnn_move_small"] == p["cnn_move_small"]
+    assert member_path(p["cnn_insert_small"], 2) == Path(f"{p['cnn_insert_small']}-member2")

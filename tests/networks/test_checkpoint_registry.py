@@ -18,6 +18,7 @@ from skillweave.networks.checkpoint import (
     Checkpointable,
     CheckpointData,
     checkpoint_kinds,
+    is_saved,
     load_checkpoint,
     model_class,
 )
@@ -78,6 +79,10 @@ def test_ensemble_is_one_checkpoint_and_the_member_layout_still_loads(tmp_path):
     for i, m in enumerate(ens.members):  # the layout before the registry: one checkpoint per member
         m.save(tmp_path / "old" / f"member{i}")
     np.testing.assert_allclose(NeuralPolicyEnsemble.load(tmp_path / "old").act(img), ens.act(img), atol=1e-6)
+    # a save cut off before its commit point (config.json, written last) is not a saved checkpoint
+    assert is_saved(tmp_path / "e") and not is_saved(tmp_path / "old") and not is_saved(tmp_path / "none")
+    (tmp_path / "e" / "config.json").unlink()
+    assert not is_saved(tmp_path / "e") and (tmp_path / "e" / "model.safetensors").is_file()
 
 
 def test_policy_stats_must_match_the_features_it_reads(tmp_path):

@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 import torch
 
+from skillweave.compose.composer import ActivationRun
 from skillweave.core.episode import Episode
+from skillweave.core.skill import SkillStatus
 from skillweave.core.validation import InvalidInputError
 from skillweave.skills.neural import NeuralPolicy, NeuralPolicyConfig, NeuralPolicyEnsemble, NeuralSkill
 
@@ -58,6 +60,16 @@ def test_bc_policy_learns_image_to_action_and_roundtrips(tmp_path):
     assert skill.pterm(shared) == 0.0
     skill.step(shared)
     assert skill.pterm(shared) == 1.0
+    assert skill.result().status is SkillStatus.TIMEOUT  # its own cap is not a success
+    # through the activation loop: the cap's TIMEOUT survives the β draw; a goal reached at the cap is SUCCESS
+    for goal, status in ((None, SkillStatus.TIMEOUT), (lambda s: 1.0, SkillStatus.SUCCESS)):
+        sk = NeuralSkill("cnn", again, -1.0, 1.0, max_steps=2, termination=goal)
+        run = ActivationRun(sk, shared, np.random.default_rng(1), 10)
+        while not run.ended:
+            go, _ = run.next_action(shared)
+            if go:
+                run.after_step(shared, False, False, {})
+        assert sk.result().status is status and sk.result().steps == (2 if goal is None else 1)
     meta = json.loads((tmp_path / "pol" / "config.json").read_text())
     meta["config"]["latent_dim"] = 4
     (tmp_path / "pol" / "config.json").write_text(json.dumps(meta))

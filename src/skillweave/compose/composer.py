@@ -36,6 +36,7 @@ import numpy as np
 from skillweave.compose.trace import DecisionRecord, Outcome, Trace
 from skillweave.core.interfaces import BatchableDynamics, GoalScorer, OutcomeStatus, StateEncoder
 from skillweave.core.skill import Skill, SkillStatus, _as_space_sample
+from skillweave.core.threads import blas_libraries
 from skillweave.core.validation import InvalidInputError, SkillSpaceError
 
 log = logging.getLogger(__name__)
@@ -654,21 +655,7 @@ def _threads_differ(n: int | None) -> bool:
     torch = sys.modules.get("torch")
     if torch is not None and torch.get_num_threads() != n:
         return True
-    return any(lib.get_num_threads() != n for lib in _blas_libraries())
-
-
-_BLAS: list[Any] | None = None
-
-
-def _blas_libraries() -> list[Any]:
-    """threadpoolctl's controllers of the BLAS libraries loaded (NumPy's OpenBLAS), found once: listing them
-    scans every loaded shared library (~2 ms); a get/set of their thread count afterwards is ~1 µs."""
-    global _BLAS
-    if _BLAS is None:
-        from threadpoolctl import ThreadpoolController
-
-        _BLAS = [lib for lib in ThreadpoolController().lib_controllers if lib.user_api == "blas"]
-    return _BLAS
+    return any(lib.get_num_threads() != n for lib in blas_libraries())
 
 
 class inference_threads:
@@ -692,7 +679,7 @@ class inference_threads:
         if torch is not None and torch.get_num_threads() != self.n:
             self._torch = torch.get_num_threads()
             torch.set_num_threads(self.n)
-        for lib in _blas_libraries():
+        for lib in blas_libraries():
             k = lib.get_num_threads()
             if k != self.n:
                 self._blas.append((lib, k))
@@ -769,7 +756,10 @@ class ActivationRun:
         except Exception as e:
             skill.finish(SkillStatus.FAILURE, f"termination raised {type(e).__name__}: {e}")
             return self._end_here()
-        if self.rng.random() < p:
+        hit = self.rng.random() < p  # drawn whatever the skill did, so the stream does not depend on it
+        if self._status() is not SkillStatus.RUNNING:  # the skill ended itself in termination (its own cap)
+            return self._end_here()
+        if hit:
             skill.finish(SkillStatus.SUCCESS)
             return self._end_here()
         return False

@@ -3,8 +3,9 @@
 The models are trained by :func:`skillweave.tasks.gear.training.train_models` per training seed (cached under
 ``out_dir/models``). Evaluation on held-out seeds per training seed: composed with a 3-skill lookahead and
 greedy (Eq. 10), the lookahead composer with the stall cooldown (wasted activations, issue 21), the selection
-diagnostic, and (first training seed) Table 2 per method, Table 1 and Fig 20. Design seeds: start states
-0-19 and 5000-5007 with training seed 0; evaluation seeds ``eval_seed0`` + 0..trials-1, never used for a choice.
+diagnostic, and (first training seed) Table 2 per method, Table 1 and Fig 20. Design: start states 0-19,
+5000-5007 and 6000-6019 (the earlier evaluation seeds, looked at since) with training seeds 0-2; reported:
+training seeds 3-5 and start states ``eval_seed0`` + 0..trials-1, never used for a choice.
 """
 
 from __future__ import annotations
@@ -33,17 +34,19 @@ class Config(TrainingConfig):
 
     Args:
         trials: evaluation trials per cell (seeds eval_seed0 + 0..trials-1).
-        train_seeds: the training seeds a run covers (Table 2's per-method rows and Table 1: the first).
+        train_seeds: the training seeds a run covers (Table 2's per-method rows and Table 1: the first); the
+            design rounds used 0-2 (``design_train_seeds``), so the reported ones are fresh.
         stall_cooldown: decisions a skill whose activation did not raise G sits out in the progress-aware
             runs (``ComposerConfig.stall_cooldown``; sequence-planning's value, not tuned here).
         selection_trials: evaluation seeds per training seed whose decisions are probed against true futures.
     """
 
     trials: int = 20
-    train_seeds: tuple[int, ...] = (0, 1, 2)
-    eval_seed0: int = 6000
-    # start states looked at while designing (training seed 0)
-    design_seeds: tuple[int, ...] = (*range(20), *range(5000, 5008))
+    train_seeds: tuple[int, ...] = (3, 4, 5)
+    eval_seed0: int = 7000
+    # start states and training seeds looked at while designing
+    design_seeds: tuple[int, ...] = (*range(20), *range(5000, 5008), *range(6000, 6020))
+    design_train_seeds: tuple[int, ...] = (0, 1, 2)
     stall_cooldown: int = 2
     selection_trials: int = 3
 
@@ -60,7 +63,8 @@ def seed_split(cfg: Config) -> SeedSplit:
 
 def make_config(quick: bool, seeds: int | None) -> Config:
     # --quick: one training seed, fewer trials, no Table 1 deep heads (their training alone is ~10 min)
-    cfg = Config(trials=8, heads=("small",), train_seeds=(0,), selection_trials=2) if quick else Config()
+    quick_cfg = Config(trials=8, heads=("small",), train_seeds=Config.train_seeds[:1], selection_trials=2)
+    cfg = quick_cfg if quick else Config()
     if seeds is not None:
         cfg.trials = int(seeds)
     return cfg
@@ -191,7 +195,7 @@ def run(config: Config, out_dir: Path, backend: SweepBackend) -> dict[str, Any]:
         (out_dir / f"{NAME}-trace.json").write_text(json.dumps(rec["trace"], indent=1))
     stage(log, "total", t_all)
     write_results(out_dir, NAME, results, config=config,
-                  seeds={**seed_split(config).to_json(), "design_training_seed": 0,
+                  seeds={**seed_split(config).to_json(), "design_training_seeds": list(config.design_train_seeds),
                          "training": list(config.train_seeds)},
                   durations=log["durations"], cpu_s=log["cpu"])
     return results

@@ -307,6 +307,12 @@ def model_class(kind: str) -> type:
     return _KINDS[kind]
 
 
+def is_saved(directory: str | Path) -> bool:
+    """Whether ``directory`` holds a finished checkpoint: ``config.json`` is written last (the commit point),
+    so a save cut off by a crash leaves a folder without it, which this reports as not saved."""
+    return (Path(directory) / CONFIG_FILE).is_file()
+
+
 def load_checkpoint(directory: str | Path) -> Any:
     """Load whatever model the checkpoint in ``directory`` holds: ``config.json``'s ``kind`` picks the class."""
     d = Path(directory)

@@ -21,7 +21,7 @@ from torch import nn
 
 from skillweave.core.episode import Episode, check_episodes
 from skillweave.core.interfaces import Dynamics
-from skillweave.core.skill import Skill
+from skillweave.core.skill import Skill, SkillStatus
 from skillweave.core.validation import InvalidInputError
 from skillweave.networks import (
     ConvDecoder,
@@ -336,7 +336,8 @@ class NeuralSkill(Skill):
         to_env: maps (action, shared state) → environment action; default identity.
         can_start: I_ω predicate on the shared state; default always.
         termination: β_ω on the shared state; default 0 (the step cap below or the composer ends it).
-        max_steps: β_ω = 1 after this many steps of an activation (``None``: no own cap).
+        max_steps: the activation ends after this many steps with ``TIMEOUT`` unless β_ω says the goal was
+            reached (``None``: no own cap).
         dynamics: D_ω over the composer's planning state.
     """
 
@@ -396,6 +397,9 @@ class NeuralSkill(Skill):
         return True if self._can_start is None else bool(self._can_start(shared_state))
 
     def termination(self, shared_state: Any) -> float:
-        if self.max_steps is not None and self._steps >= self.max_steps:
+        p = 0.0 if self._termination is None else float(self._termination(shared_state))
+        if p < 1.0 and self.max_steps is not None and self._steps >= self.max_steps:
+            # its own cap is a timeout, not a success: outcome models learn from how activations end
+            self.finish(SkillStatus.TIMEOUT, f"own step cap {self.max_steps} reached")
             return 1.0
-        return 0.0 if self._termination is None else float(self._termination(shared_state))
+        return p

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
@@ -36,6 +35,7 @@ from skillweave.compose.shield import SafetyShield, ShieldConfig
 from skillweave.core.episode import STATE
 from skillweave.core.interfaces import Dynamics
 from skillweave.core.skill import Skill
+from skillweave.core.threads import fix_threads
 from skillweave.core.validation import InvalidInputError
 from skillweave.skills.dmp import DMPConfig, DMPModel, DMPSkill, Route
 from skillweave.skills.neural import NeuralPolicy, NeuralSkill
@@ -85,12 +85,9 @@ def clear_shared() -> None:
 
 
 def set_threads(n: int) -> None:
-    """Fix torch's (and, for processes that have not started BLAS yet, OpenMP's) threads to ``n``: a
-    float reduction's result can depend on how many threads share it."""
-    os.environ.setdefault("OMP_NUM_THREADS", str(n))
-    import torch
-
-    torch.set_num_threads(n)
+    """Fix torch's, OpenMP's and NumPy's BLAS threads to ``n`` (:func:`skillweave.core.threads.fix_threads`):
+    a float reduction's result can depend on how many threads share it."""
+    fix_threads(n)
 
 
 # -- initiation sets and terminations --------------------------------------------------------------------

@@ -70,17 +70,17 @@ def load_models(paths: Mapping[str, Path], horizon: int, heads: Sequence[str] = 
     from skillweave.dynamics.activations import load_activation_log
     from skillweave.dynamics.initiation import InitiationData, InitiationModel
     from skillweave.dynamics.retrieval import RetrievalModel
+    from skillweave.networks.checkpoint import load_checkpoint
     from skillweave.representation.vae import VAE
     from skillweave.scoring.adapters import ViewEnsembleScorer
     from skillweave.scoring.gse import GoalScoreEstimator
     from skillweave.skills.dmp import DMPModel
-    from skillweave.skills.neural import NeuralPolicy
 
     P = {k: Path(v) for k, v in paths.items()}
-    cnn = {t: NeuralPolicy.load(P[f"cnn_{t}_small"]) for t in SUBTASKS}
+    cnn = {t: load_checkpoint(P[f"cnn_{t}_small"]) for t in SUBTASKS}  # a policy or an ensemble of them
     m = GearModels(
         cnn=cnn,
-        cnn_heads={h: NeuralPolicy.load(P[f"cnn_insert_{h}"]) for h in heads
+        cnn_heads={h: load_checkpoint(P[f"cnn_insert_{h}"]) for h in heads
                    if f"cnn_insert_{h}" in P and P[f"cnn_insert_{h}"].exists()},
         dmp={t: DMPModel.load(P[f"dmp_{t}"]) for t in SUBTASKS},
         encoder=GearStateEncoder(VAE.load(P["vae_head"]), VAE.load(P["vae_wrist"]), cnn["insert"]),

@@ -45,6 +45,11 @@ class TrainingConfig:
         cnn_min_log_scale: lower clamp of each CNN's MDN log σ. The insert's Cartesian descent step is
             near-discrete (0 or 4 mm); at the library's −6 the NLL rewards ever narrower components on it
             over the visual alignment (30 post-move start states: 14/30 seated at −6, 30/30 at −2).
+        cnn_members: members of each sub-task's small CNN (> 1: a ``NeuralPolicyEnsemble`` acting on their
+            mean action, member j trained with seed ``train_seed + 1000 j``). One insert CNN
+            trained from a training seed's demonstrations can stall in closed loop where another seed's does
+            not (design start states 0-19, training seed 1: members 5, 13, 18 of 20 seated, their ensemble
+            18; training seed 0: 20 and 20, ensemble 20).
         insert_action: the CNN insert's output: ``"joint"`` (Δ joint targets, like pick and move) or
             ``"cartesian"`` (Δ grip site, joints by IK: 30, 30, 29/30 seated vs Δ joints 26, 21, 27/30 over
             training seeds 0-2).
@@ -64,6 +69,7 @@ class TrainingConfig:
     cnn_vae_weight: dict[str, float] = field(default_factory=lambda: {"pick": 0.5, "move": 0.5, "insert": 0.1})
     cnn_min_log_scale: dict[str, float] = field(default_factory=lambda: {"pick": -6.0, "move": -6.0, "insert": -2.0})
     cnn_frame_stride: dict[str, int] = field(default_factory=lambda: {"pick": 2, "move": 1, "insert": 1})
+    cnn_members: dict[str, int] = field(default_factory=lambda: {"pick": 1, "move": 1, "insert": 3})
     head_epochs: dict[str, int] = field(default_factory=lambda: {"resnet18": 10, "resnet50": 6})
     resnet_width: int = 16
     vae_epochs: int = 8
@@ -108,10 +114,12 @@ def model_paths(cfg: TrainingConfig, root: Path) -> dict[str, Path]:
     cnn = {(t, hd): _h(demo, t, hd, cfg.cnn_epochs[t] if hd == "small" else cfg.head_epochs.get(hd),
                        cfg.cnn_frame_stride.get(t, 1), cfg.cnn_vae_weight[t], cfg.resnet_width,
                        *([cfg.insert_action] if t == "insert" and cfg.insert_action != "joint" else []),
-                       *([cfg.cnn_min_log_scale[t]] if cfg.cnn_min_log_scale[t] != -6.0 else []))
+                       *([cfg.cnn_min_log_scale[t]] if cfg.cnn_min_log_scale[t] != -6.0 else []),
+                       *([f"members{cfg.cnn_members.get(t, 1)}"] if hd == "small" and cfg.cnn_members.get(t, 1) != 1
+                         else []))
            for t in TASKS for hd in (("small", *cfg.heads) if t == "insert" else ("small",))}
     dmp = _h("dmp-v1", cfg.n_dmp_refs, cfg.dmp_seed0, *ts)
-    dyn = _h("explore-v2", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp,
+    dyn = _h("explore-v3", vae, sorted(v for (t, hd), v in cnn.items() if hd == "small"), dmp,
              cfg.explore_epsilon, cfg.explore_repeats, cfg.dyn_seed0)
     gse = _h("planning-v3", vae, cnn[("insert", "small")], demo, cfg.gse_epochs, cfg.gse_input_noise)
     p = {"demos": root / f"demos-{demo}"}
@@ -153,8 +161,15 @@ def _mp_reference_cell(seed: int, cfg: TrainingConfig) -> dict[str, np.ndarray]:
     return mp_references(*world(cfg), seed)
 
 
-def _fit_cell(kind: str, out: str, cfg: TrainingConfig, models: str, task: str = "", head: str = "small") -> str:
-    """Train one artifact (a VAE or a CNN policy) from the recorded demonstrations and save it to ``P[out]``."""
+def member_path(path: Path, j: int) -> Path:
+    """Where member ``j`` of an ensemble CNN saved at ``path`` is kept until the ensemble is assembled."""
+    return path.with_name(f"{path.name}-member{j}")
+
+
+def _fit_cell(kind: str, out: str, cfg: TrainingConfig, models: str, task: str = "", head: str = "small",
+              member: int | None = None) -> str:
+    """Train one artifact (a VAE, a CNN policy or member ``member`` of an ensemble CNN) from the recorded
+    demonstrations and save it to ``P[out]`` (a member: :func:`member_path`)."""
     from skillweave.data import load_episodes
     from skillweave.tasks.gear import demonstrator as demo
     from skillweave.tasks.gear.models import fit_policy, fit_vae
@@ -169,8 +184,10 @@ def _fit_cell(kind: str, out: str, cfg: TrainingConfig, models: str, task: str =
         return out
     eps = demo.phase_episodes(demos[: cfg.n_demos], task, cfg.cnn_frame_stride.get(task, 1))
     epochs = cfg.cnn_epochs[task] if head == "small" else cfg.head_epochs.get(head, cfg.cnn_epochs[task])
-    fit_policy(eps, task, head, epochs, cfg.cnn_vae_weight[task], cfg.cnn_min_log_scale[task], cfg.train_seed,
-               cartesian=task == "insert" and cfg.insert_action == "cartesian", width=cfg.resnet_width).save(P[out])
+    seed = cfg.train_seed + 1000 * (member or 0)
+    pol = fit_policy(eps, task, head, epochs, cfg.cnn_vae_weight[task], cfg.cnn_min_log_scale[task], seed,
+                     cartesian=task == "insert" and cfg.insert_action == "cartesian", width=cfg.resnet_width)
+    pol.save(P[out] if member is None else member_path(P[out], member))
     return out
 
 
@@ -210,6 +227,8 @@ def train_models(cfg: TrainingConfig, models: Path, backend: SweepBackend, log: 
 
     from skillweave.data import EpisodeRecorder, load_episodes
     from skillweave.dynamics.activations import Activations, load_activation_log, save_activation_log
+    from skillweave.networks.checkpoint import is_saved
+    from skillweave.skills.neural import NeuralPolicy, NeuralPolicyEnsemble
     from skillweave.tasks.gear import demonstrator as demo
     from skillweave.tasks.gear.library import METHODS, clear_shared, fit_dmps, set_threads
     from skillweave.tasks.gear.models import fit_goal_scorer, load_models
@@ -235,15 +254,24 @@ def train_models(cfg: TrainingConfig, models: Path, backend: SweepBackend, log: 
 
     # The VAEs and CNNs need only the demonstrations: one batch of parallel cells, the insert CNN (~4x the
     # gradient steps of any other) first so the pool does not start it last.
-    jobs = [{"kind": "cnn", "task": t_, "out": f"cnn_{t_}_small"} for t_ in ("insert", "move", "pick")]
+    jobs: list[dict[str, Any]] = []
+    for t_ in ("insert", "move", "pick"):
+        k = cfg.cnn_members.get(t_, 1)
+        jobs += [{"kind": "cnn", "task": t_, "out": f"cnn_{t_}_small", **({"member": j} if k > 1 else {})}
+                 for j in range(k)]
     jobs += [{"kind": "vae", "out": f"vae_{cam}"} for cam in ("head", "wrist")]
     if deep_heads:
         jobs += [{"kind": "cnn", "task": "insert", "head": h, "out": f"cnn_insert_{h}"} for h in cfg.heads[1:]]
-    todo = [{**j, "cfg": cfg, "models": str(models)} for j in jobs if not P[j["out"]].exists()]
+    todo = [{**j, "cfg": cfg, "models": str(models)} for j in jobs if not is_saved(P[j["out"]])
+            and not ("member" in j and is_saved(member_path(P[j["out"]], j["member"])))]
     run_cells(_fit_cell, todo, backend, desc="training VAEs and CNN policies")
+    for t_ in TASKS:  # assemble the ensembles from their members (kept, so a cut-off run resumes per member)
+        k, path = cfg.cnn_members.get(t_, 1), P[f"cnn_{t_}_small"]
+        if k > 1 and not is_saved(path):
+            NeuralPolicyEnsemble([NeuralPolicy.load(member_path(path, j)) for j in range(k)]).save(path)
     t = stage(log, "cnn", t)
 
-    if not all(P[f"dmp_{t_}"].exists() for t_ in TASKS):
+    if not all(is_saved(P[f"dmp_{t_}"]) for t_ in TASKS):
         refs = run_cells(_mp_reference_cell, [{"seed": cfg.seed(cfg.dmp_seed0, i), "cfg": cfg}
                                               for i in range(cfg.n_dmp_refs)], backend, desc="MP references for DMPs")
         for t_, dmp in fit_dmps(refs).items():
@@ -258,7 +286,9 @@ def train_models(cfg: TrainingConfig, models: Path, backend: SweepBackend, log: 
         names = sorted({n for acts, _ in parts for n in acts})
         save_activation_log({n: Activations.concat([a[n] for a, _ in parts if n in a]) for n in names}, P["dynamics"])
         flags = np.concatenate([d.applicable for _, d in parts]).astype(np.uint8)
-        save_file({"states": np.concatenate([d.states for _, d in parts]), "applicable": flags}, str(P["initiation"]))
+        tmp = P["initiation"].with_name(P["initiation"].name + ".tmp")  # the file marks the stage done: whole or absent
+        save_file({"states": np.concatenate([d.states for _, d in parts]), "applicable": flags}, str(tmp))
+        os.replace(tmp, P["initiation"])
         clear_shared()
     log["dynamics_rollouts"] = {n: {"activations": len(a), "failure": a.failure_rate()}
                                 for n, a in load_activation_log(P["dynamics"]).items()}
@@ -267,7 +297,7 @@ def train_models(cfg: TrainingConfig, models: Path, backend: SweepBackend, log: 
     enc = load_models(P, cfg.composer.horizon, cfg.heads).encoder
     lat = [enc.encode_frames(d[demo.HEAD], d[demo.WRIST]) for d in gse_demos]
     for name, sl in (("gse_head", enc.head_slice()), ("gse_wrist", enc.wrist_slice())):
-        if not P[name].exists():
+        if not is_saved(P[name]):
             fit_goal_scorer([x[:, sl] for x in lat], cfg.gse_epochs, cfg.gse_input_noise, cfg.train_seed,
                             progress=backend.progress).save(P[name])
     clear_shared()

@@ -1,0 +1,43 @@
+"""Fixing a process's compute threads: torch's, OpenMP's and the BLAS library NumPy calls.
+
+A fixed count matters twice. How a float reduction is split over threads changes its sum, so results are
+the same on every machine only with the same count; and NumPy's OpenBLAS starts one thread per core that
+busy-waits (``sched_yield``) after every call, which in a process that mixes small NumPy products with
+MuJoCo and torch work (the gear assembly's skills, its rollout collection) cost 30–50 % of the process's CPU
+as system time and slowed the worker beside it (docs/performance.md).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from typing import Any
+
+_BLAS: list[Any] | None = None
+
+
+def blas_libraries() -> list[Any]:
+    """threadpoolctl's controllers of the BLAS libraries loaded (NumPy's OpenBLAS), found once: listing them
+    scans every loaded shared library (~2 ms); a get/set of their thread count afterwards is ~1 µs."""
+    global _BLAS
+    if _BLAS is None:
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = [lib for lib in ThreadpoolController().lib_controllers if lib.user_api == "blas"]
+    return _BLAS
+
+
+def fix_threads(n: int, torch: bool = True) -> None:
+    """Use ``n`` threads for the rest of the process: OpenMP (for libraries not started yet), the loaded BLAS
+    libraries and, with ``torch``, torch (imported if it is not yet)."""
+    if n < 1:
+        raise ValueError(f"fix_threads needs n >= 1, got {n}")
+    os.environ["OMP_NUM_THREADS"] = str(n)
+    for lib in blas_libraries():
+        lib.set_num_threads(n)
+    if torch or "torch" in sys.modules:
+        try:
+            import torch as _torch
+        except ImportError:
+            return
+        _torch.set_num_threads(n)
