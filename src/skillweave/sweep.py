@@ -115,11 +115,13 @@ def _run_local(
 
 
 def _limit_threads() -> None:
-    # One BLAS/torch thread per worker process: the pool already uses every core. A forked worker inherits
+    # One BLAS/torch thread per worker process: the pool already uses every core; freed memory stays in the
+    # worker's heap (core.process). A forked worker inherits
     # the parent's OpenBLAS already started, so the environment variable alone would not reach it.
-    from skillweave.core.threads import fix_threads
+    from skillweave.core.process import fix_threads, keep_freed_memory
 
     fix_threads(1)
+    keep_freed_memory()
 
 
 def _loopback_ray_init(ray: Any, **kwargs: Any) -> None:

@@ -11,7 +11,7 @@ from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.composer import _threads_differ, inference_threads
 from skillweave.core import IdentityEncoder, Skill
 from skillweave.core.interfaces import StateSpec
-from skillweave.core.threads import blas_libraries
+from skillweave.core.process import blas_libraries
 from skillweave.dynamics.outcome import MLPOutcomeModel, OutcomeConfig
 
 D = 8

@@ -35,8 +35,8 @@ import numpy as np
 
 from skillweave.compose.trace import DecisionRecord, Outcome, Trace
 from skillweave.core.interfaces import BatchableDynamics, GoalScorer, OutcomeStatus, StateEncoder
+from skillweave.core.process import blas_libraries
 from skillweave.core.skill import Skill, SkillStatus, _as_space_sample
-from skillweave.core.threads import blas_libraries
 from skillweave.core.validation import InvalidInputError, SkillSpaceError
 
 log = logging.getLogger(__name__)

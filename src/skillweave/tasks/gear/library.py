@@ -34,8 +34,8 @@ from skillweave.compose import Composer, ComposerConfig
 from skillweave.compose.shield import SafetyShield, ShieldConfig
 from skillweave.core.episode import STATE
 from skillweave.core.interfaces import Dynamics
+from skillweave.core.process import fix_threads, keep_freed_memory
 from skillweave.core.skill import Skill
-from skillweave.core.threads import fix_threads
 from skillweave.core.validation import InvalidInputError
 from skillweave.skills.dmp import DMPConfig, DMPModel, DMPSkill, Route
 from skillweave.skills.neural import NeuralPolicy, NeuralSkill
@@ -85,9 +85,11 @@ def clear_shared() -> None:
 
 
 def set_threads(n: int) -> None:
-    """Fix torch's, OpenMP's and NumPy's BLAS threads to ``n`` (:func:`skillweave.core.threads.fix_threads`):
-    a float reduction's result can depend on how many threads share it."""
+    """Fix torch's, OpenMP's and NumPy's BLAS threads to ``n`` (:func:`skillweave.core.process.fix_threads`):
+    a float reduction's result can depend on how many threads share it; and keep freed memory in the heap
+    (the CNNs' training would otherwise fault its buffers in again every step)."""
     fix_threads(n)
+    keep_freed_memory()
 
 
 # -- initiation sets and terminations --------------------------------------------------------------------

@@ -1,14 +1,21 @@
-"""Fixing a process's compute threads: torch's, OpenMP's and the BLAS library NumPy calls.
+"""A compute process's settings: its threads (torch's, OpenMP's and the BLAS library NumPy calls) and how
+the C allocator keeps freed memory.
 
 A fixed count matters twice. How a float reduction is split over threads changes its sum, so results are
 the same on every machine only with the same count; and NumPy's OpenBLAS starts one thread per core that
 busy-waits (``sched_yield``) after every call, which in a process that mixes small NumPy products with
 MuJoCo and torch work (the gear assembly's skills, its rollout collection) cost 30–50 % of the process's CPU
 as system time and slowed the worker beside it (docs/performance.md).
+
+Training a CNN frees and re-allocates the same large activation buffers every step; glibc hands blocks above
+its mmap threshold back to the kernel at once, so every step faults the pages in again (the gear assembly's
+CNN training: a third of its CPU in the kernel). :func:`keep_freed_memory` keeps them in the heap.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import os
 import sys
 from typing import Any
@@ -41,3 +48,21 @@ def fix_threads(n: int, torch: bool = True) -> None:
         except ImportError:
             return
         _torch.set_num_threads(n)
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """Let glibc's allocator keep freed memory for reuse instead of returning it to the kernel: no mmap'd
+    blocks, no trimming of the heap (the process's resident size stays at its peak). Changes no result, only
+    where blocks live. Returns whether it applied (``False`` without glibc, e.g. on macOS)."""
+    name = ctypes.util.find_library("c")
+    if not sys.platform.startswith("linux") or name is None:
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_MAX, 0)) and bool(mallopt(_M_TRIM_THRESHOLD, 2**31 - 1))
