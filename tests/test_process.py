@@ -78,4 +78,4 @@ def test_keep_freed_memory_stops_faulting_the_same_buffer_in_again():
 
     (_, plain), (applied, kept) = faults("plain"), faults("keep")
     assert applied == "True"
-    assert kept * 4 < plain  # one buffer's pages once, instead of twenty times
+    assert kept * 4 < plain  # the freed buffer is reused from the heap, not mapped and faulted in again
