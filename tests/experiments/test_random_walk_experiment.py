@@ -11,7 +11,9 @@ from skillweave.sweep import SweepBackend
 
 def test_random_walk_reproduction_small(tmp_path):
     cfg = replace(make_config(quick=True, seeds=12), grid=(0.0, 0.5))
-    r = run(cfg, tmp_path, SweepBackend(workers=2, progress=False))
+    # in-process: that the process pool gives the same cells is tests/test_sweep.py's check (on this experiment's
+    # cells); two pool workers would import the library again in two fresh interpreters
+    r = run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "random-walk.json").read_text())
     for key in ("walk19", "walk100", "heatmap", "baselines", "smdp_q", "machine", "config", "durations"):
         assert key in doc

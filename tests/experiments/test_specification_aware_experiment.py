@@ -21,9 +21,16 @@ def models():
     return sa.learn_models(SMALL)
 
 
+_SUMMARIES: dict[tuple, dict] = {}
+
+
 def _summary(models, user_type, **kw):
-    composer, adapters = sa.make_composer(models, SMALL, user_type, **kw)
-    return sa.summarise(sa.run_episodes(composer, adapters, sa.evaluation_seeds(SMALL)), user_type)
+    """The evaluation summary of one mode; several tests read the same one, so it runs once per module."""
+    key = (id(models), user_type, tuple(sorted(kw.items())))
+    if key not in _SUMMARIES:
+        composer, adapters = sa.make_composer(models, SMALL, user_type, **kw)
+        _SUMMARIES[key] = sa.summarise(sa.run_episodes(composer, adapters, sa.evaluation_seeds(SMALL)), user_type)
+    return _SUMMARIES[key]
 
 
 @pytest.mark.slow
