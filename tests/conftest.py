@@ -43,6 +43,17 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     items.sort(key=lambda item: rank.get(str(item.path), len(rank)))  # stable: the rest keep their order
 
 
+@pytest.fixture(scope="session")
+def sweep_cells() -> list[dict]:
+    """Four composed random-walk cells (30 states, noise 0 / 0.3 on dynamics and goal, seeds 1-3): the sweep
+    runner's backends must give them identical results (tests/test_sweep.py, tests/test_sweep_ray_bind.py)."""
+    from skillweave.experiments.random_walk import make_config
+
+    cfg = make_config(quick=True)
+    grid = [(p, q) for p in (0.0, 0.3) for q in (0.0, 0.3)]
+    return [dict(n_states=30, dyn_noise=p, goal_noise=q, seeds=[1, 2, 3], cfg=cfg) for p, q in grid]
+
+
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     """``-n auto``: one worker per core this process may use, at most 4 (each worker imports torch, MuJoCo and
     the rest once; beyond 4 the longest file, not the number of workers, sets the wall time)."""
