@@ -115,9 +115,9 @@ def _run_local(
 
 
 def _limit_threads() -> None:
-    # One BLAS/torch thread per worker process: the pool already uses every core; freed memory stays in the
-    # worker's heap (core.process). A forked worker inherits
-    # the parent's OpenBLAS already started, so the environment variable alone would not reach it.
+    # One BLAS/torch thread per worker process: the pool already uses every core. A forked worker inherits the
+    # parent's running OpenBLAS, so an environment variable alone would not reach it. Freed memory stays in the
+    # worker's heap (core.process).
     from skillweave.core.process import fix_threads, keep_freed_memory
 
     fix_threads(1)

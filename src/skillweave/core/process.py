@@ -15,7 +15,7 @@ CNN training: a third of its CPU in the kernel). :func:`keep_freed_memory` keeps
 from __future__ import annotations
 
 import ctypes
-import ctypes.util
+import functools
 import os
 import sys
 from typing import Any
@@ -34,35 +34,34 @@ def blas_libraries() -> list[Any]:
     return _BLAS
 
 
-def fix_threads(n: int, torch: bool = True) -> None:
+def fix_threads(n: int) -> None:
     """Use ``n`` threads for the rest of the process: OpenMP (for libraries not started yet), the loaded BLAS
-    libraries and, with ``torch``, torch (imported if it is not yet)."""
+    libraries and torch (imported if it is not yet, skipped if it is not installed)."""
     if n < 1:
         raise ValueError(f"fix_threads needs n >= 1, got {n}")
     os.environ["OMP_NUM_THREADS"] = str(n)
     for lib in blas_libraries():
         lib.set_num_threads(n)
-    if torch or "torch" in sys.modules:
-        try:
-            import torch as _torch
-        except ImportError:
-            return
-        _torch.set_num_threads(n)
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(n)
 
 
 _M_TRIM_THRESHOLD, _M_MMAP_MAX = -1, -4  # glibc's mallopt parameters (malloc.h)
 
 
+@functools.cache
 def keep_freed_memory() -> bool:
     """Let glibc's allocator keep freed memory for reuse instead of returning it to the kernel: no mmap'd
     blocks, no trimming of the heap (the process's resident size stays at its peak). Changes no result, only
-    where blocks live. Returns whether it applied (``False`` without glibc, e.g. on macOS)."""
-    name = ctypes.util.find_library("c")
-    if not sys.platform.startswith("linux") or name is None:
+    where blocks live. Returns whether it applied (``False`` without glibc's ``mallopt``, e.g. on macOS); a
+    process applies it once, later calls return the first answer."""
+    if not sys.platform.startswith("linux"):
         return False
     try:
-        libc = ctypes.CDLL(name)
-        mallopt = libc.mallopt
+        mallopt = ctypes.CDLL(None).mallopt  # the process's own symbols: the C library it runs on
     except (OSError, AttributeError):
         return False
     return bool(mallopt(_M_MMAP_MAX, 0)) and bool(mallopt(_M_TRIM_THRESHOLD, 2**31 - 1))

@@ -63,8 +63,10 @@ def seed_split(cfg: Config) -> SeedSplit:
 
 def make_config(quick: bool, seeds: int | None) -> Config:
     # --quick: one training seed, fewer trials, no Table 1 deep heads (their training alone is ~10 min)
-    quick_cfg = Config(trials=8, heads=("small",), train_seeds=Config.train_seeds[:1], selection_trials=2)
-    cfg = quick_cfg if quick else Config()
+    if quick:
+        cfg = Config(trials=8, heads=("small",), train_seeds=Config.train_seeds[:1], selection_trials=2)
+    else:
+        cfg = Config()
     if seeds is not None:
         cfg.trials = int(seeds)
     return cfg
