@@ -83,21 +83,22 @@ def test_installed_wheel_registers_ids_and_uninstall_removes_the_pth(wheels, tmp
     venv.create(tmp_path / "env", with_pip=False, symlinks=True)
     python = tmp_path / "env" / "bin" / "python"
     pip = [sys.executable, "-m", "pip", "--python", str(python), "--disable-pip-version-check", "-q"]
+    # a PYTHONPATH with the source tree would show pip skillweave as installed already (its egg-info)
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     r = subprocess.run([*pip, "install", "--no-deps", "--no-index", str(wheels["wheel"])], capture_output=True,
-                       text=True, timeout=300, check=False)
+                       text=True, env=env, timeout=300, check=False)
     assert r.returncode == 0, r.stderr[-3000:]
     site = Path(subprocess.check_output([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
                                         text=True).strip())
     assert (site / PTH).is_file() and (site / HOOK).is_file()
     (site / "outer-packages.pth").write_text(sysconfig.get_path("purelib") + "\n")  # gymnasium, numpy, ...
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
     r = subprocess.run([str(python), "-c", "import gymnasium as gym, skillweave; print(skillweave.__file__); "
                         "print(gym.spec('skillweave/GearAssembly-v0').entry_point)"],
                        capture_output=True, text=True, env=env, timeout=120, check=False)
     assert r.returncode == 0, r.stderr
     where, entry = r.stdout.split()
     assert Path(where).is_relative_to(site) and entry == "skillweave.tasks.gear.env:GearAssemblyEnv"
-    r = subprocess.run([*pip, "uninstall", "-y", "skillweave"], capture_output=True, text=True, timeout=300,
-                       check=False)
+    r = subprocess.run([*pip, "uninstall", "-y", "skillweave"], capture_output=True, text=True, env=env,
+                       timeout=300, check=False)
     assert r.returncode == 0, r.stderr[-3000:]
     assert not (site / PTH).exists() and not (site / HOOK).exists()
