@@ -1,4 +1,5 @@
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -85,3 +86,29 @@ def test_reparameterisation_and_kl():
     g1, g2 = torch.Generator().manual_seed(1), torch.Generator().manual_seed(1)
     assert torch.equal(reparameterize(mu, logvar, g1), reparameterize(mu, logvar, g2))
     assert torch.equal(reparameterize(mu + 2, torch.full((3, 5), -40.0)).round(), torch.full((3, 5), 2.0))
+
+
+def test_saturation_weight_keeps_a_small_coloured_part_that_the_plain_likelihood_blurs_away():
+    from skillweave.representation.image_vae import pixel_weights
+
+    unit = torch.tensor([[[[0.9]], [[0.9]], [[0.9]]], [[[0.6]], [[0.15]], [[0.75]]]])  # grey, purple (N, 3, 1, 1)
+    np.testing.assert_allclose(pixel_weights(unit, 4.0).flatten().numpy(), [1.0, 1.0 + 4.0 * 0.8], rtol=1e-6)
+    # a 3x3 purple dot somewhere on a light 16 px frame: 3.5 % of the pixels
+    rng = np.random.default_rng(0)
+    images = np.full((32, 16, 16, 3), 240, np.uint8)
+    for im in images:
+        y, x = rng.integers(2, 11, 2)
+        im[y : y + 3, x : x + 3] = (150, 40, 190)
+    dot = (images != 240).any(-1)
+
+    def dot_saturation(weight: float) -> float:
+        vae = ImageVAE(replace(TINY, epochs=30, saturation_weight=weight))
+        vae.fit(images)
+        rec = vae.reconstruct(images).astype(float) / 255
+        sat = (rec.max(-1) - rec.min(-1)) / np.maximum(rec.max(-1), 1e-6)
+        return float(sat[dot].mean())
+
+    plain, weighted = dot_saturation(0.0), dot_saturation(8.0)
+    assert weighted > plain + 0.1, (plain, weighted)
+    with pytest.raises(InvalidInputError, match="saturation_weight >= 0"):
+        ImageVAEConfig(saturation_weight=-1.0)

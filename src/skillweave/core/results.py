@@ -35,7 +35,24 @@ def machine_info() -> dict[str, Any]:
             info["mem_gib"] = round(int(f.readline().split()[1]) / 2**20, 1)
     except OSError:
         pass
+    info.update(_cpu_model())
     return info
+
+
+def _cpu_model() -> dict[str, Any]:
+    """The CPU's model name and widest vector extension (kernels chosen by torch and OpenBLAS differ with
+    it, and so can float results and speed)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return {}
+    fields = dict(line.split(":", 1) for line in lines if ":" in line and line.split(":", 1)[0].strip()
+                  in ("model name", "flags"))
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    flags = set(fields.get("flags", "").split())
+    simd = next((x for x in ("avx512f", "avx2", "avx", "sse4_2") if x in flags), None)
+    return {k: v for k, v in (("cpu_model", fields.get("model name")), ("simd", simd)) if v}
 
 
 def to_jsonable(x: Any) -> Any:

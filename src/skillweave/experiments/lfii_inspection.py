@@ -32,8 +32,10 @@ from skillweave.tasks import inspection as task
 from skillweave.tasks.inspection import N_PARTS, PART_NAMES, PART_RGBA, InspectionConfig, figures
 
 NAME = "lfii-inspection"
-DESIGN_SEEDS = seed_ranges((0, 4))  # e_r, M, the gain and the lengthscale were chosen on these
-EVALUATION_OFFSET = 50_000
+# e_r, M, the gain and the lengthscale were chosen on 0-3; the hold and the VAE's saturation weight on 0-3
+# after 50000-50001 had been looked at, so those count as design seeds now
+DESIGN_SEEDS = seed_ranges((0, 4), (50_000, 50_002))
+EVALUATION_OFFSET = 51_000
 STRATEGIES = ("none", "conditional_random", "conditional_lfii")
 VARIANTS = ("static", "moving")
 THESIS_TABLE10 = {
@@ -75,7 +77,7 @@ class Config:
     strategies: tuple[str, ...] = STRATEGIES
     variants: tuple[str, ...] = VARIANTS
     lfii: LfiiConfig = field(default_factory=_lfii)
-    vae: ImageVAEConfig = field(default_factory=ImageVAEConfig)
+    vae: ImageVAEConfig = field(default_factory=lambda: ImageVAEConfig(saturation_weight=4.0))
     maps: LatentMapsConfig = field(default_factory=lambda: LatentMapsConfig(finetune_frames=360, proprio_key="eef_pos"))
     rollouts: int = 10
     rollout_steps: int = 150
@@ -84,7 +86,7 @@ class Config:
     qa_samples: int = 8
     expert_noise: float = 0.1
     torch_threads: int = 1
-    hold_steps: int = 5
+    hold_steps: int = 15
     video: bool = True
 
 

@@ -55,6 +55,9 @@ class ImageVAEConfig:
     beta: weight of the KL term (thesis 0.1).
     recon_sigma: pixel σ of the Gaussian reconstruction likelihood.
     perceptual_weight: λ of the structural term (0: plain β-VAE).
+    saturation_weight: w of the pixel term's per-pixel weight 1 + w·saturation(x) (HSV saturation of the
+        target pixel, 0–1). A small coloured part on a large uncoloured table costs a plain pixel likelihood
+        little to blur into the table's colour; the weight makes its pixels count (0: unweighted).
     epochs / batch_size / lr / weight_decay: the first fit (thesis: 100 epochs).
     seed: weight initialisation, shuffling and reparameterisation noise.
     """
@@ -65,6 +68,7 @@ class ImageVAEConfig:
     beta: float = 0.1
     recon_sigma: float = 0.1
     perceptual_weight: float = 1.0
+    saturation_weight: float = 0.0
     epochs: int = 100
     batch_size: int = 32
     lr: float = 1e-3
@@ -80,10 +84,10 @@ class ImageVAEConfig:
                 f"ImageVAEConfig: image_size {self.image_size} must be 4·2^len(widths) = {4 * 2 ** len(self.widths)}"
                 " (the ResDowns halve it down to 4×4)"
             )
-        if self.latent_dim < 1 or self.beta < 0 or self.recon_sigma <= 0 or self.perceptual_weight < 0:
-            raise InvalidInputError(
-                "ImageVAEConfig: need latent_dim >= 1, beta >= 0, recon_sigma > 0, perceptual_weight >= 0"
-            )
+        if (self.latent_dim < 1 or self.beta < 0 or self.recon_sigma <= 0 or self.perceptual_weight < 0
+                or self.saturation_weight < 0):
+            raise InvalidInputError("ImageVAEConfig: need latent_dim >= 1, beta >= 0, recon_sigma > 0, "
+                                    "perceptual_weight >= 0, saturation_weight >= 0")
 
 
 class ResDown(nn.Module):
@@ -150,6 +154,12 @@ class _ResVAENet(nn.Module):
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
         return torch.sigmoid(self.out(self.decoder_blocks(z[:, :, None, None])))
+
+
+def pixel_weights(images: torch.Tensor, saturation_weight: float) -> torch.Tensor:
+    """1 + w·saturation per pixel: unit images (N, 3, H, W) in [0, 1] → (N, 1, H, W)."""
+    mx, mn = images.amax(1, keepdim=True), images.amin(1, keepdim=True)
+    return 1.0 + saturation_weight * (mx - mn) / mx.clamp_min(1e-6)
 
 
 @dataclass
@@ -254,6 +264,7 @@ class ImageVAE(Checkpointable, kind=KIND):
         norm.check(images, "ImageVAE images")
         x, target = norm.transform(images), images_to_unit(images)
         n_pix = target[0].numel()
+        weight = pixel_weights(target, cfg.saturation_weight) if cfg.saturation_weight else None
         gen = torch.Generator().manual_seed(seed + 1)
         steps = max(1, epochs * -(-len(x) // cfg.batch_size))
 
@@ -261,7 +272,8 @@ class ImageVAE(Checkpointable, kind=KIND):
             mu, logvar = net.encode(x[idx])
             recon = net.decode(reparameterize(mu, logvar, gen))
             t = target[idx]
-            rec = ((recon - t) ** 2).flatten(1).sum(1) * (0.5 / cfg.recon_sigma**2)
+            err = (recon - t) ** 2 if weight is None else (recon - t) ** 2 * weight[idx]
+            rec = err.flatten(1).sum(1) * (0.5 / cfg.recon_sigma**2)
             kl = gaussian_kl(mu, logvar).sum(1)
             per = rec + cfg.beta * kl
             if cfg.perceptual_weight:
