@@ -70,8 +70,12 @@ def worker_composer(args: argparse.Namespace) -> dict[str, Any]:
     from skillweave.compose.composer import run_activation
     from skillweave.core import IdentityEncoder
     from skillweave.scoring.oracle import ProgressOracle
-    from skillweave.tasks.random_walk.env import RandomWalkEnv
-    from skillweave.tasks.random_walk.library import make_thesis_skills
+    try:
+        from skillweave.tasks.random_walk.env import RandomWalkEnv
+        from skillweave.tasks.random_walk.library import make_thesis_skills
+    except ModuleNotFoundError:  # the baseline commit, before the tasks layer
+        from skillweave.envs.random_walk import RandomWalkEnv
+        from skillweave.skills.random_walk import make_thesis_skills
 
     n_states, horizon = 100, 10
     cfg = ComposerConfig(horizon=horizon, n_samples=1, max_activations=1000, max_steps_per_activation=1000)

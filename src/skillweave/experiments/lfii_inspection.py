@@ -151,7 +151,10 @@ def _qa(res: Any, maps: LatentStateMaps, vae: ImageVAE, config: Config, seed: in
                             np.random.default_rng([seed, 3]), done=expert.done)
     truth = _node_truth(res, maps, InspectionConfig().visit_radius)
     salient = [int(i) for i in np.flatnonzero(qa.salient)]
-    pick = salient[:4] + [i for i in qa.asked if not qa.salient[i]][:4]
+    # Fig 38 shows the first salient node of each part named (smallest first), then other salient ones
+    firsts = [i for k, i in enumerate(qa.asked) if qa.salient[i]
+              and expert.answers[i] not in {expert.answers[j] for j in qa.asked[:k] if qa.salient[j]}]
+    pick = (firsts + [i for i in salient if i not in firsts])[:4] + [i for i in qa.asked if not qa.salient[i]][:4]
     images = vae.decode(res.nodes.centers[pick]) if pick else []
     shown = [(i, expert.answers.get(i), img) for i, img in zip(pick, images)]
     return {"questions": qa.n_questions, "nodes": len(res.nodes), "salient": len(salient),
