@@ -14,7 +14,9 @@ def test_discrete_skills_small(tmp_path):
     assert get_experiment("discrete-skills").NAME == "discrete-skills"
     # layouts 200_000+ are neither design nor evaluation seeds of the reproduction
     base = make_config(quick=True, seeds=10)
-    cfg = replace(base, families=("outcome", "retrieval"), collect_episodes=80, eval_seed0=200_000,
+    # 120 rollout episodes, not fewer: from 80 the outcome models' decision agreement was 0.80 on one CPU
+    # (AVX-512) and above 0.85 on another, a float-level difference; from 120 it is 0.93 (same test time)
+    cfg = replace(base, families=("outcome", "retrieval"), collect_episodes=120, eval_seed0=200_000,
                   outcome=replace(base.outcome, epochs=150), gse=replace(base.gse, epochs=100), seeds_per_cell=10)
     r = run(cfg, tmp_path, SweepBackend(workers=1, progress=False))
     doc = json.loads((tmp_path / "discrete-skills.json").read_text())
