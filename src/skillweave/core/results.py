@@ -47,9 +47,11 @@ def _cpu_model() -> dict[str, Any]:
             lines = f.read().splitlines()
     except OSError:
         return {}
-    fields = dict(line.split(":", 1) for line in lines if ":" in line and line.split(":", 1)[0].strip()
-                  in ("model name", "flags"))
-    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    fields: dict[str, str] = {}
+    for line in lines:  # one block per core: the first one's values
+        key, sep, value = line.partition(":")
+        if sep and key.strip() in ("model name", "flags"):
+            fields.setdefault(key.strip(), value.strip())
     flags = set(fields.get("flags", "").split())
     simd = next((x for x in ("avx512f", "avx2", "avx", "sse4_2") if x in flags), None)
     return {k: v for k, v in (("cpu_model", fields.get("model name")), ("simd", simd)) if v}

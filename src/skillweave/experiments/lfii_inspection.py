@@ -152,8 +152,11 @@ def _qa(res: Any, maps: LatentStateMaps, vae: ImageVAE, config: Config, seed: in
     truth = _node_truth(res, maps, InspectionConfig().visit_radius)
     salient = [int(i) for i in np.flatnonzero(qa.salient)]
     # Fig 38 shows the first salient node of each part named (smallest first), then other salient ones
-    firsts = [i for k, i in enumerate(qa.asked) if qa.salient[i]
-              and expert.answers[i] not in {expert.answers[j] for j in qa.asked[:k] if qa.salient[j]}]
+    by_part: dict[str | None, int] = {}
+    for i in qa.asked:
+        if qa.salient[i]:
+            by_part.setdefault(expert.answers[i], i)
+    firsts = list(by_part.values())
     pick = (firsts + [i for i in salient if i not in firsts])[:4] + [i for i in qa.asked if not qa.salient[i]][:4]
     images = vae.decode(res.nodes.centers[pick]) if pick else []
     shown = [(i, expert.answers.get(i), img) for i, img in zip(pick, images)]
