@@ -32,6 +32,11 @@ $(STAMP): pyproject.toml setup.py Makefile
 	$(BIN)/pip install -q -e '.[dev,ray,gpytorch,data,app]'
 	# cyminiball (a benchmark reference only) must compile against the installed numpy, not a numpy 2 build env.
 	$(BIN)/pip install -q --no-build-isolation cyminiball || echo "!! cyminiball did not build; benchmarks skip it"
+	# Where PYTHONDONTWRITEBYTECODE is set (it is on the 2-core machines), pip writes no .pyc and Python caches
+	# none, so every process compiled torch, scipy and the rest from source: ~14 s more CPU per process that
+	# imports the stack (docs/performance.md). Compiled once here; Python still reads them with the variable set.
+	# torch's py312_intrinsics.py is Python 3.12 syntax that this interpreter never imports.
+	$(BIN)/python -m compileall -q -j 0 -x 'py312_intrinsics' $(VENV)/lib src >/dev/null
 	touch $(STAMP)
 
 demo: install

@@ -94,12 +94,19 @@ class _GSENet(nn.Module):
             else:
                 heads.append(make_encoder("mlp", n.in_shape, config.feature_dim, hidden=config.vector_hidden))
         self.heads = nn.ModuleList(heads)
+        # Image heads run channels-last: oneDNN's NHWC convolutions train the small head ~20 % faster on CPU
+        # (docs/performance.md); the inputs are converted in forward, the weights here.
+        self.is_image = [n.is_image for n in norms]
+        for h, img in zip(self.heads, self.is_image):
+            if img:
+                h.to(memory_format=torch.channels_last)
         self.act = nn.LeakyReLU(0.2)
         self.mdn = MDNHead(
             config.feature_dim * len(norms), 1, config.n_mixtures, min_log_scale=float(np.log(config.min_scale))
         )
 
     def forward(self, xs: Sequence[torch.Tensor]):
+        xs = [x.contiguous(memory_format=torch.channels_last) if img else x for x, img in zip(xs, self.is_image)]
         return self.mdn(self.act(torch.cat([h(x) for h, x in zip(self.heads, xs)], dim=1)))
 
 
