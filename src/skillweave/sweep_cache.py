@@ -33,6 +33,7 @@ from safetensors import SafetensorError
 from safetensors.numpy import load as load_arrays
 from safetensors.numpy import save as save_arrays
 
+from skillweave.core.files import write_atomic
 from skillweave.core.validation import InvalidInputError
 
 
@@ -116,13 +117,6 @@ def _hashable(k: Any) -> Any:
     return tuple(_hashable(v) for v in k) if isinstance(k, list) else k
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 class CellCache:
@@ -170,9 +164,9 @@ class CellCache:
         if arrays:
             blob = save_arrays(arrays)
             sha = hashlib.sha256(blob).hexdigest()
-            _write_atomic(self.root / f"{key}.safetensors", blob)
+            write_atomic(self.root / f"{key}.safetensors", blob)
         meta = {"key": key, "fn": _fn_name(fn), "arrays_sha256": sha, "result": encoded}
-        _write_atomic(self.root / f"{key}.json", json.dumps(meta).encode())
+        write_atomic(self.root / f"{key}.json", json.dumps(meta))
         return True
 
     def keys(self) -> list[str]:

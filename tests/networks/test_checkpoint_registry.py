@@ -45,8 +45,8 @@ def test_shipped_checkpoints_load_by_kind(prefix, kind):
     folders = sorted(p for p in ASSETS.glob(f"{prefix}*") if p.is_dir())
     assert folders, f"no {prefix}* checkpoint under {ASSETS}"
     for d in folders:
-        model = load_checkpoint(d)
-        assert type(model).__name__ == kind
+        model = load_checkpoint(d)  # the shipped insert is a NeuralPolicyEnsemble, itself a NeuralPolicy
+        assert isinstance(model, model_class(kind)) and type(model).__name__.startswith(kind)
         assert type(model).load(d) is not model  # the class's own load reads the same files
 
 

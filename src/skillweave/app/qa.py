@@ -11,12 +11,12 @@ re-pruned over the remaining nodes with the demonstrations' node sequences (Fig 
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from skillweave.core.files import write_atomic
 from skillweave.core.validation import InvalidInputError
 from skillweave.data.recorder import load_episodes
 from skillweave.envs.navigation2d import NavigationTask
@@ -86,12 +86,8 @@ class QASession:
     def _save_answers(self) -> None:
         """Atomic write: a crash leaves the previous answers, never a torn file."""
         assert self.nodes is not None
-        p, tmp = self._answers_path(), self._answers_path().with_suffix(".tmp")
-        tmp.write_text(json.dumps({"n_nodes": len(self.nodes), "n_demos": self.nodes.n_demos,
-                                   "answers": {str(k): v for k, v in self.answers.items()}}))
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, p)
+        write_atomic(self._answers_path(), json.dumps({"n_nodes": len(self.nodes), "n_demos": self.nodes.n_demos,
+                                                       "answers": {str(k): v for k, v in self.answers.items()}}))
 
     @property
     def order(self) -> list[int]:

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from skillweave.core.files import write_atomic
 from skillweave.core.validation import InvalidInputError
 
 
@@ -88,10 +89,7 @@ def write_results(out_dir: str | Path, name: str, results: dict[str, Any], **met
         **to_jsonable(results),
     }
     path = out / f"{name}.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=2))
-    tmp.replace(path)  # atomic: a crash never leaves a half-written results file
-    return path
+    return write_atomic(path, json.dumps(doc, indent=2))  # a crash never leaves a half-written results file
 
 
 def read_results(path: str | Path) -> dict[str, Any]:

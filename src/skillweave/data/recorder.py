@@ -39,20 +39,13 @@ from safetensors.numpy import load as load_bytes
 from safetensors.numpy import save_file
 
 from skillweave.core.episode import Episode, check_episodes
+from skillweave.core.files import file_sha256, write_atomic
 from skillweave.core.validation import InvalidInputError
 
 INDEX_FILE = "index.jsonl"
 LOCK_FILE = ".lock"
 _EPISODE_NAME = re.compile(r"episode_(\d{6,})\.safetensors")
 _META_KEY = "skillweave.metadata"
-
-
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
 
 
 @contextmanager
@@ -118,7 +111,7 @@ class EpisodeRecorder:
 
     # Callers hold the lock: whatever is half-written now belongs to a writer that died.
     def _repair(self) -> None:
-        for tmp in self.root.glob("episode_*.safetensors.tmp"):
+        for tmp in self.root.glob("episode_*.safetensors*.tmp"):
             tmp.unlink()
             self.repairs.append(f"removed {tmp.name} (a write cut off by a crash)")
         index = self.root / INDEX_FILE
@@ -188,13 +181,9 @@ class EpisodeRecorder:
         tensors = {k: np.ascontiguousarray(v) for k, v in episode.features.items()}
         with _folder_lock(self.root):
             name = self._next_name()
-            path, tmp = self.root / name, self.root / (name + ".tmp")
-            save_file(tensors, str(tmp), metadata={_META_KEY: meta_json})
-            with open(tmp, "rb+") as f:
-                os.fsync(f.fileno())
-                digest = hashlib.sha256(f.read()).hexdigest()
-            os.replace(tmp, path)
-            _fsync_dir(self.root)
+            path = write_atomic(self.root / name,
+                                lambda tmp: save_file(tensors, str(tmp), metadata={_META_KEY: meta_json}))
+            digest = file_sha256(path)
             _append_line(self.root / INDEX_FILE, _index_line(name, episode, digest))
         return path
 

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from skillweave.core.episode import ACTION, IMAGE_PREFIX, Episode
+from skillweave.core.files import write_atomic
 from skillweave.core.optional import require
 from skillweave.core.validation import InvalidInputError
 from skillweave.data.schema import check_consistent, make_episode, progress
@@ -111,13 +112,12 @@ def write_robomimic(
             "env_kwargs": {},
         }
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
     for name, idx in (filter_keys or {}).items():
         bad = [j for j in idx if not 0 <= j < len(episodes)]
         if bad:
             raise InvalidInputError(f"filter key {name!r} names episodes {bad}, there are {len(episodes)}")
-    # Written under a temporary name and renamed when complete: a failed export leaves no partial file.
-    try:
+
+    def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as f:
             data = f.create_group("data")
             for i, ep in enumerate(progress(episodes, len(episodes), "robomimic export", progress_bar)):
@@ -143,11 +143,9 @@ def write_robomimic(
             data.attrs["env_args"] = json.dumps(dict(env_args))
             for name, idx in (filter_keys or {}).items():
                 f.create_dataset(f"mask/{name}", data=np.array([f"demo_{j}" for j in idx], dtype="S"))
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    tmp.replace(path)
-    return path
+
+    # a failed export leaves no partial file
+    return write_atomic(path, write)
 
 
 def _demo_order(name: str, where: str) -> int:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from skillweave.core.files import write_atomic
 from skillweave.core.interfaces import OutcomeStatus, StateSpec
 from skillweave.core.skill import SkillStatus
 from skillweave.core.validation import InvalidInputError
@@ -154,10 +155,7 @@ class Activations:
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        save_file(self.to_arrays(), str(tmp))
-        tmp.replace(path)
-        return path
+        return write_atomic(path, lambda tmp: save_file(self.to_arrays(), str(tmp)))
 
     @classmethod
     def load(cls, path: str | Path) -> Activations:

@@ -18,11 +18,9 @@ last and atomically: it is the commit point of a save.
 
 from __future__ import annotations
 
-import hashlib
 import importlib
 import inspect
 import json
-import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +32,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
+from skillweave.core.files import file_sha256, write_atomic
 from skillweave.core.validation import InvalidInputError
 
 CONFIG_FILE = "config.json"
@@ -41,21 +40,6 @@ WEIGHTS_FILE = "model.safetensors"
 NORMALIZATION_FILE = "normalization.json"
 WEIGHTS_HASH_KEY = "weights_sha256"
 NORMALIZATION_HASH_KEY = "normalization_sha256"
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes (read in 1 MiB blocks)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _check_hash(path: Path, config: dict[str, Any], key: str) -> None:
@@ -82,11 +66,9 @@ def save_checkpoint(directory: str | Path, kind: str, config: dict[str, Any], te
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     flat = {k: v.detach().cpu().contiguous() for k, v in tensors.items()}
-    tmp = d / (WEIGHTS_FILE + ".tmp")
-    save_file(flat, str(tmp))
-    os.replace(tmp, d / WEIGHTS_FILE)
+    write_atomic(d / WEIGHTS_FILE, lambda tmp: save_file(flat, str(tmp)))
     meta = {"kind": kind, **config, WEIGHTS_HASH_KEY: file_sha256(d / WEIGHTS_FILE)}
-    _write_atomic(d / CONFIG_FILE, json.dumps(meta, indent=2))
+    write_atomic(d / CONFIG_FILE, json.dumps(meta, indent=2))
     return d
 
 
@@ -376,7 +358,7 @@ def write_checkpoint(directory: str | Path, kind: str, data: CheckpointData) -> 
     d.mkdir(parents=True, exist_ok=True)
     config = dict(data.config)
     if data.normalization is not None:
-        _write_atomic(d / NORMALIZATION_FILE, json.dumps(data.normalization, indent=2))
+        write_atomic(d / NORMALIZATION_FILE, json.dumps(data.normalization, indent=2))
         config[NORMALIZATION_HASH_KEY] = file_sha256(d / NORMALIZATION_FILE)
     return save_checkpoint(d, kind, config, data.tensors)
 

@@ -9,7 +9,6 @@ skill), ``initiation`` (decision points as safetensors), ``gse_head``, ``gse_wri
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shutil
 from collections.abc import Mapping, Sequence
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from skillweave.core.episode import STATE, Episode
+from skillweave.core.files import file_sha256
 from skillweave.core.validation import InvalidInputError
 from skillweave.tasks.gear.encoder import HEAD, WRIST, GearStateEncoder
 from skillweave.tasks.gear.kinematics import SUBTASKS
@@ -146,10 +146,6 @@ def fit_goal_scorer(latents: Sequence[np.ndarray], epochs: int, input_noise: flo
 
 
 # -- the shipped model set --------------------------------------------------------------------------------
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _files(path: Path) -> list[Path]:
     return sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
 
@@ -172,7 +168,7 @@ def export_assets(paths: Mapping[str, Path], dest: Path) -> Path:
 
 def write_manifest(folder: Path, roles: Mapping[str, str]) -> Path:
     """``folder/manifest.json``: each role's entry in ``folder`` and the sha256 of every file under it."""
-    files = {str(p.relative_to(folder)): _sha256(p) for r in roles.values() for p in _files(folder / r)}
+    files = {str(p.relative_to(folder)): file_sha256(p) for r in roles.values() for p in _files(folder / r)}
     path = folder / MANIFEST
     path.write_text(json.dumps({"roles": dict(roles), "files": files}, indent=1, sort_keys=True) + "\n")
     return path
@@ -201,7 +197,7 @@ def asset_paths(folder: Path = ASSETS) -> dict[str, Path]:
         p = folder / rel
         if not p.is_file():
             raise InvalidInputError(f"gear model file {p} is missing (listed in {man})")
-        if _sha256(p) != digest:
+        if file_sha256(p) != digest:
             raise InvalidInputError(f"gear model file {p} is corrupt: its sha256 does not match {man}")
     out = {k: folder / roles[k] for k in ASSET_ROLES}
     for k, p in out.items():

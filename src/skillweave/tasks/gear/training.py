@@ -23,6 +23,7 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # rendering is headless; must precede any mujoco import
 
+from skillweave.core.files import write_atomic
 from skillweave.core.validation import InvalidInputError
 from skillweave.sweep import SweepBackend, run_cells
 from skillweave.tasks.gear.kinematics import SUBTASKS as TASKS
@@ -286,9 +287,8 @@ def train_models(cfg: TrainingConfig, models: Path, backend: SweepBackend, log: 
         names = sorted({n for acts, _ in parts for n in acts})
         save_activation_log({n: Activations.concat([a[n] for a, _ in parts if n in a]) for n in names}, P["dynamics"])
         flags = np.concatenate([d.applicable for _, d in parts]).astype(np.uint8)
-        tmp = P["initiation"].with_name(P["initiation"].name + ".tmp")  # the file marks the stage done: whole or absent
-        save_file({"states": np.concatenate([d.states for _, d in parts]), "applicable": flags}, str(tmp))
-        os.replace(tmp, P["initiation"])
+        init = {"states": np.concatenate([d.states for _, d in parts]), "applicable": flags}
+        write_atomic(P["initiation"], lambda tmp: save_file(init, str(tmp)))  # marks the stage done: whole or absent
         clear_shared()
     log["dynamics_rollouts"] = {n: {"activations": len(a), "failure": a.failure_rate()}
                                 for n, a in load_activation_log(P["dynamics"]).items()}
