@@ -33,9 +33,10 @@ from skillweave.tasks.inspection import N_PARTS, PART_NAMES, PART_RGBA, Inspecti
 
 NAME = "lfii-inspection"
 # e_r, M, the gain and the lengthscale were chosen on 0-3; the hold and the VAE's saturation weight on 0-3
-# after 50000-50001 had been looked at, so those count as design seeds now
-DESIGN_SEEDS = seed_ranges((0, 4), (50_000, 50_002))
-EVALUATION_OFFSET = 51_000
+# after 50000-50001 had been looked at, so those count as design seeds now; 51000-51001 were the evaluation
+# seeds of a 2-seed full run, looked at before the full run went to 4 seeds
+DESIGN_SEEDS = seed_ranges((0, 4), (50_000, 50_002), (51_000, 51_002))
+EVALUATION_OFFSET = 52_000
 STRATEGIES = ("none", "conditional_random", "conditional_lfii")
 VARIANTS = ("static", "moving")
 THESIS_TABLE10 = {
@@ -71,7 +72,7 @@ class Config:
     video: film the last conditional-LfII demonstration of the first seed (MP4 + frame strip per variant).
     """
 
-    seeds: int = 2
+    seeds: int = 4
     seed_offset: int = EVALUATION_OFFSET
     design_seeds: tuple[int, ...] = DESIGN_SEEDS
     strategies: tuple[str, ...] = STRATEGIES
@@ -91,7 +92,7 @@ class Config:
 
 
 def make_config(quick: bool, seeds: int | None) -> Config:
-    """Full: 2 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, 6 rollouts."""
+    """Full: 4 seeds, 22 demonstrations, VAE 100 epochs. Quick: 1 seed, 10 demonstrations, 40 epochs, 6 rollouts."""
     cfg = Config()
     if quick:
         quick_lfii, quick_maps = replace(cfg.lfii, n_demos=10), replace(cfg.maps, initial_epochs=40)
