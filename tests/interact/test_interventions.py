@@ -75,3 +75,26 @@ def test_epsilon_greedy_threshold_triggers_even_when_misaligned():
     demo = np.array([0.1, 0.0])
     ctl, _, flags = _run(Strategy.CONDITIONAL_RANDOM, demo, np.array([0.0, 0.1]), explore_epsilon=1.0)
     assert flags.any() and ctl.n_interventions >= 1
+
+
+@pytest.mark.parametrize("strategy", [Strategy.CONDITIONAL_LFII, Strategy.CONDITIONAL_RANDOM])
+def test_active_dims_keep_every_push_in_the_table_plane(strategy):
+    """A 3-D end-effector action with pushes in x-y only: the vertical stays the demonstrator's, and LfII's push
+    is orthogonal to π's action within the plane (tangential to the way π is going)."""
+    demo = np.array([0.02, 0.01, 0.005])
+    ctl, executed, flags = _run(strategy, demo, demo, steps=200, active_dims=(0, 1))
+    assert ctl.n_interventions >= 5
+    push = executed[flags] - demo
+    np.testing.assert_allclose(push[:, 2], 0.0, atol=1e-12)
+    first = np.flatnonzero(flags)[0]
+    in_plane = push[0, :2]  # the first pull of the first push points along its direction
+    cos = in_plane @ demo[:2] / (np.linalg.norm(in_plane) * np.linalg.norm(demo[:2]))
+    if strategy is Strategy.CONDITIONAL_LFII:
+        assert abs(cos) < 1e-9
+    assert flags[first : first + 5].all()
+    with pytest.raises(InvalidInputError, match="active_dims"):
+        InterventionConfig(active_dims=(0, 0))
+    ctl = InterventionController(strategy, InterventionConfig(window=1, threshold=2.0, active_dims=(0, 3)),
+                                 np.random.default_rng(0))
+    with pytest.raises(InvalidInputError, match="do not fit an action of 3 dimensions"):
+        ctl.step(demo, demo)

@@ -52,6 +52,9 @@ class InterventionConfig:
             mean can only drop under e_r by luck, so the robot would hardly ever intervene. A demonstrator
             whose floor is well under e_r (the expert's ≈ 0.005) keeps e_r exactly. 0: e_r is absolute, as
             in the thesis.
+        active_dims: the action dimensions every push direction lies in (the rest stay zero), e.g. ``(0, 1)``
+            for the table plane of a 3-D end-effector action; LfII's direction is then orthogonal to π's action
+            within them. ``None``: all dimensions (the thesis's 2-D task, where orthogonal is tangential).
     """
 
     window: int = 10
@@ -63,6 +66,7 @@ class InterventionConfig:
     explore_epsilon: float = 0.0
     max_action_norm: float = 0.5
     floor_factor: float = 1.5
+    active_dims: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.window < 1:
@@ -73,6 +77,10 @@ class InterventionConfig:
             raise InvalidInputError(f"floor_factor must be >= 0, got {self.floor_factor}")
         if self.magnitude < 0 or self.eps_magnitude < 0:
             raise InvalidInputError("intervention magnitudes must be non-negative")
+        if self.active_dims is not None:
+            object.__setattr__(self, "active_dims", tuple(int(i) for i in self.active_dims))
+            if not self.active_dims or len(set(self.active_dims)) != len(self.active_dims) or min(self.active_dims) < 0:
+                raise InvalidInputError(f"active_dims must be distinct non-negative indices, got {self.active_dims}")
 
 
 def cosine_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -163,26 +171,42 @@ class InterventionController:
     def _start(self, direction: np.ndarray, magnitude: float, duration: int, gain: float) -> None:
         self._target = magnitude * direction
         self._offset = np.zeros_like(direction)
+        self._mask = np.ones_like(direction)
+        if self.config.active_dims is not None:
+            self._mask = np.zeros_like(direction)
+            self._mask[list(self.config.active_dims)] = 1.0
         self._left = duration
         self._gain = gain
         self.n_interventions += 1
 
+    def _direction(self, policy_action: np.ndarray, orthogonal: bool) -> np.ndarray:
+        """A unit push direction (d,) in ``active_dims``: orthogonal to π's action there, or uniform."""
+        dims = self.config.active_dims
+        if dims is None:
+            if orthogonal:
+                return orthogonal_direction(policy_action, self.rng)
+            return random_direction(len(policy_action), self.rng)
+        if max(dims) >= len(policy_action):
+            raise InvalidInputError(f"active_dims {dims} do not fit an action of {len(policy_action)} dimensions")
+        idx = list(dims)
+        sub = orthogonal_direction(policy_action[idx], self.rng) if orthogonal else random_direction(len(idx), self.rng)
+        out = np.zeros(len(policy_action))
+        out[idx] = sub
+        return out
+
     def _trigger(self, policy_action: np.ndarray) -> None:
-        cfg, s, d = self.config, self.strategy, policy_action.shape[0]
+        cfg, s = self.config, self.strategy
         if s is Strategy.NONE:
             return
         if s is Strategy.RANDOM_EPS:
             if self.rng.random() < cfg.epsilon:
-                self._start(random_direction(d, self.rng), cfg.eps_magnitude, 1, 1.0)
+                self._start(self._direction(policy_action, False), cfg.eps_magnitude, 1, 1.0)
             return
         if len(self._window) < cfg.window:
             return
         threshold = 1.0 if self.rng.random() < cfg.explore_epsilon else self.threshold
         if float(np.mean(self._window)) <= threshold:
-            if s is Strategy.CONDITIONAL_LFII:
-                direction = orthogonal_direction(policy_action, self.rng)
-            else:
-                direction = random_direction(d, self.rng)
+            direction = self._direction(policy_action, s is Strategy.CONDITIONAL_LFII)
             self._start(direction, cfg.magnitude, cfg.window, cfg.gain)
 
     def step(self, policy_action: np.ndarray, demo_action: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -196,7 +220,7 @@ class InterventionController:
         executed = limit_norm(
             attractor_step(demo_action, self._target, self._offset, self._gain), self.config.max_action_norm
         )
-        self._offset = self._offset + executed
+        self._offset = self._offset + executed * self._mask  # the spring acts in active_dims only
         self._left -= 1
         if self._left == 0:
             self._window.clear()  # judge alignment afresh after the push
