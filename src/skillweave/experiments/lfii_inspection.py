@@ -34,9 +34,11 @@ from skillweave.tasks.inspection import N_PARTS, PART_NAMES, PART_RGBA, Inspecti
 NAME = "lfii-inspection"
 # e_r, M, the gain and the lengthscale were chosen on 0-3; the hold and the VAE's saturation weight on 0-3
 # after 50000-50001 had been looked at, so those count as design seeds now; 51000-51001 were the evaluation
-# seeds of a 2-seed full run, looked at before the full run went to 4 seeds
-DESIGN_SEEDS = seed_ranges((0, 4), (50_000, 50_002), (51_000, 51_002))
-EVALUATION_OFFSET = 52_000
+# seeds of a 2-seed full run, looked at before the full run went to 4 seeds; 52000-52003 the evaluation seeds
+# of the 4-seed run with 3-D push directions, looked at before the pushes went to the table plane (chosen on
+# 51000-51001)
+DESIGN_SEEDS = seed_ranges((0, 4), (50_000, 50_002), (51_000, 51_002), (52_000, 52_004))
+EVALUATION_OFFSET = 53_000
 STRATEGIES = ("none", "conditional_random", "conditional_lfii")
 VARIANTS = ("static", "moving")
 THESIS_TABLE10 = {
@@ -50,7 +52,10 @@ def _lfii() -> LfiiConfig:
     step = InspectionConfig().max_step
     return LfiiConfig(
         n_initial=2, n_demos=22, max_steps=InspectionConfig().max_steps,
-        intervention=InterventionConfig(window=5, threshold=0.05, magnitude=0.03, gain=0.3, max_action_norm=step),
+        # pushes in the table plane (x, y), like Table 10's perturbations: LfII's "orthogonal to π" is then the
+        # tangential direction, as in the thesis's 2-D task (docs/lfii-inspection.md)
+        intervention=InterventionConfig(window=5, threshold=0.05, magnitude=0.03, gain=0.3, max_action_norm=step,
+                                        active_dims=(0, 1)),
         # input (z / median latent distance, eef / 0.1 m, n_visited): RBF on both × δ on the parts inspected so far
         policy=GPPolicyConfig(lengthscale=1.0, signal_var=step**2, noise_var=(0.1 * step) ** 2, context_dims=1,
                               max_action_norm=step),
