@@ -117,8 +117,6 @@ def _hashable(k: Any) -> Any:
     return tuple(_hashable(v) for v in k) if isinstance(k, list) else k
 
 
-
-
 class CellCache:
     """Finished cells of sweeps in one folder (see the module docstring).
 

@@ -171,24 +171,24 @@ class InterventionController:
     def _start(self, direction: np.ndarray, magnitude: float, duration: int, gain: float) -> None:
         self._target = magnitude * direction
         self._offset = np.zeros_like(direction)
-        self._mask = np.ones_like(direction)
-        if self.config.active_dims is not None:
-            self._mask = np.zeros_like(direction)
-            self._mask[list(self.config.active_dims)] = 1.0
+        self._mask = np.zeros_like(direction)
+        self._mask[self._dims(len(direction))] = 1.0
         self._left = duration
         self._gain = gain
         self.n_interventions += 1
 
-    def _direction(self, policy_action: np.ndarray, orthogonal: bool) -> np.ndarray:
-        """A unit push direction (d,) in ``active_dims``: orthogonal to π's action there, or uniform."""
+    def _dims(self, d: int) -> list[int]:
+        """The action dimensions pushes act in (``active_dims``, or all d)."""
         dims = self.config.active_dims
         if dims is None:
-            if orthogonal:
-                return orthogonal_direction(policy_action, self.rng)
-            return random_direction(len(policy_action), self.rng)
-        if max(dims) >= len(policy_action):
-            raise InvalidInputError(f"active_dims {dims} do not fit an action of {len(policy_action)} dimensions")
-        idx = list(dims)
+            return list(range(d))
+        if max(dims) >= d:
+            raise InvalidInputError(f"active_dims {dims} do not fit an action of {d} dimensions")
+        return list(dims)
+
+    def _direction(self, policy_action: np.ndarray, orthogonal: bool) -> np.ndarray:
+        """A unit push direction (d,) in ``active_dims``: orthogonal to π's action there, or uniform."""
+        idx = self._dims(len(policy_action))
         sub = orthogonal_direction(policy_action[idx], self.rng) if orthogonal else random_direction(len(idx), self.rng)
         out = np.zeros(len(policy_action))
         out[idx] = sub
